@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._types import FloatArray
+from .friction import smooth_sign
 
 PERIODIC_NAMES: tuple[str, ...] = ("periodic_sin", "periodic_cos")
 PERIODIC_NAMES_DIRECTIONAL: tuple[str, ...] = (
@@ -28,10 +29,40 @@ PERIODIC_NAMES_DIRECTIONAL: tuple[str, ...] = (
 )
 
 
+def n_periodic_columns(directional: bool) -> int:
+    """Number of periodic columns per axis."""
+    return len(PERIODIC_NAMES_DIRECTIONAL if directional else PERIODIC_NAMES)
+
+
+def periodic_columns_into(
+    q: FloatArray,
+    dq: FloatArray,
+    spatial_frequency: FloatArray | float,
+    v_eps: float,
+    out: FloatArray,
+    *,
+    directional: bool = False,
+) -> None:
+    """Write the periodic columns feature-first: out[k] (shape of `q`) is column k."""
+    phase = spatial_frequency * q
+    if not directional:
+        np.sin(phase, out=out[0])
+        np.cos(phase, out=out[1])
+        return
+    s = np.sin(phase)
+    c = np.cos(phase)
+    w_pos = 0.5 * (1.0 + smooth_sign(dq, v_eps))
+    w_neg = 1.0 - w_pos
+    np.multiply(w_pos, s, out=out[0])
+    np.multiply(w_neg, s, out=out[1])
+    np.multiply(w_pos, c, out=out[2])
+    np.multiply(w_neg, c, out=out[3])
+
+
 def periodic_columns(
     q: FloatArray,
     dq: FloatArray,
-    spatial_frequency: float,
+    spatial_frequency: FloatArray | float,
     v_eps: float,
     *,
     directional: bool = False,
@@ -43,7 +74,7 @@ def periodic_columns(
     q, dq : ndarray, shape (...)
         Axis position [m or rad] and velocity [m/s or rad/s] (velocity is used only
         by the direction-dependent variant).
-    spatial_frequency : float
+    spatial_frequency : float or ndarray broadcastable to q
         w_p [rad/m or rad/rad].
     v_eps : float
         Smooth-sign velocity scale [m/s or rad/s].
@@ -57,11 +88,7 @@ def periodic_columns(
     array([[0., 1.],
            [1., 0.]])
     """
-    phase = spatial_frequency * q
-    s = np.sin(phase)
-    c = np.cos(phase)
-    if not directional:
-        return np.stack((s, c), axis=-1)
-    w_pos = 0.5 * (1.0 + np.tanh(dq / v_eps))
-    w_neg = 1.0 - w_pos
-    return np.stack((w_pos * s, w_neg * s, w_pos * c, w_neg * c), axis=-1)
+    q, dq = np.broadcast_arrays(np.asarray(q, dtype=np.float64), np.asarray(dq, dtype=np.float64))
+    out = np.empty((n_periodic_columns(directional), *q.shape))
+    periodic_columns_into(q, dq, spatial_frequency, v_eps, out, directional=directional)
+    return np.moveaxis(out, 0, -1)

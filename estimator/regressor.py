@@ -42,8 +42,13 @@ from functools import cached_property
 import numpy as np
 
 from ._types import FloatArray
-from .disturbance import PERIODIC_NAMES, PERIODIC_NAMES_DIRECTIONAL, periodic_columns
-from .friction import FRICTION_NAMES, FRICTION_NAMES_DIRECTIONAL, friction_columns
+from .disturbance import PERIODIC_NAMES, PERIODIC_NAMES_DIRECTIONAL, periodic_columns_into
+from .friction import (
+    FRICTION_NAMES,
+    FRICTION_NAMES_DIRECTIONAL,
+    friction_columns_into,
+    n_friction_columns,
+)
 
 MECHANISMS: tuple[str, ...] = ("cartesian", "two_link_arm")
 ARM_PARAM_NAMES: tuple[str, ...] = (
@@ -200,6 +205,28 @@ class ModelStructure:
         return np.array([float(values.get(k, default)) for k in self.param_labels])
 
     # -- columns -----------------------------------------------------------------
+    def axis_columns_into(self, q: FloatArray, dq: FloatArray, ddq_r: FloatArray, out: FloatArray) -> None:
+        """Write the per-axis block feature-first: out[k] (shape of `q`) is column k.
+
+        `out` has shape (n_axis_params, ..., n_dof); the controller keeps one such
+        buffer so that no arrays are stacked per control period.
+        """
+        k = 0
+        if self.mechanism == "cartesian":
+            out[0] = ddq_r
+            k = 1
+        n_fric = n_friction_columns(self.direction_dependent)
+        friction_columns_into(dq, self.v_eps, out[k : k + n_fric], directional=self.direction_dependent)
+        k += n_fric
+        if self.periodic:
+            periodic_columns_into(
+                q, dq, self._frequency, self.v_eps, out[k:], directional=self.direction_dependent
+            )
+
+    @cached_property
+    def _frequency(self) -> FloatArray:
+        return np.asarray(self.spatial_frequency, dtype=np.float64)
+
     def axis_columns(self, q: FloatArray, dq: FloatArray, ddq_r: FloatArray) -> FloatArray:
         """Per-axis block of Y, shape (..., n_dof, n_axis_params).
 
@@ -207,16 +234,10 @@ class ModelStructure:
         the block diagonal. The friction and periodic columns use the measured
         velocity `dq` (the paper's g(q, dq)); the inertia column uses ddq_r.
         """
-        parts = []
-        if self.mechanism == "cartesian":
-            parts.append(ddq_r[..., None])
-        parts.append(friction_columns(dq, self.v_eps, directional=self.direction_dependent))
-        if self.periodic:
-            w = np.asarray(self.spatial_frequency)
-            parts.append(
-                periodic_columns(q, dq, w, self.v_eps, directional=self.direction_dependent)
-            )
-        return np.concatenate(parts, axis=-1)
+        q, dq, ddq_r = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in (q, dq, ddq_r)))
+        out = np.empty((len(self.axis_param_names), *q.shape))
+        self.axis_columns_into(q, dq, ddq_r, out)
+        return np.moveaxis(out, 0, -1)
 
     def mechanism_columns(
         self, q: FloatArray, dq: FloatArray, dq_r: FloatArray, ddq_r: FloatArray
