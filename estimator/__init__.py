@@ -9,6 +9,7 @@ from .excitation import (
     excitation,
     excitation_from_information,
     information_matrix,
+    record_reference,
     unique_information,
 )
 from .friction import FRICTION_NAMES, FRICTION_NAMES_DIRECTIONAL, friction_columns, smooth_sign
@@ -28,6 +29,7 @@ __all__ = [
     "friction_columns",
     "information_matrix",
     "periodic_columns",
+    "record_reference",
     "smooth_sign",
     "unique_information",
 ]

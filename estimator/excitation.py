@@ -8,18 +8,23 @@ matrix
 
 (Y_k the (n_dof, n_params) regressor at sample k, W_k the effective number of
 samples in the window), the energy of column i that is orthogonal to all other
-columns is the Schur complement 1 / (R^-1)_ii. Its mean per sample, relative to a
-reference mean square m_i of the column, is the excitation
+columns is the Schur complement u_i = 1 / (R^-1)_ii. The excitation is its mean per
+sample relative to a reference m_i,
 
-    excitation_i = [1 / (R_k^-1)_ii] / (W_k m_i)          clipped to [0, 1].
+    excitation_i = u_i(R_k) / (W_k m_i)          clipped to [0, 1].
 
-It is 1 when the window holds as much independent information on theta_i as a
-typical stretch of the reference motion, and 0 when the motion cannot separate
-theta_i from the others (standing still for the friction terms; moving in one
-direction at one speed, where Coulomb and viscous friction are collinear). With
-m_i = R_ii / W_k it reduces to 1 / VIF_i, the inverse variance-inflation factor of
-regression diagnostics. By default m_i is the column's mean square over the whole
-record given, so that a record's best-excited stretches score near 1.
+By default m_i is the unique information per sample of the whole record given,
+m_i = u_i(sum_k Y_k^T Y_k) / n_samples: excitation 1 means "this window tells as much
+about theta_i as the record does on average", 0 means the window cannot separate
+theta_i from the others (standing still for the friction terms; moving one way at one
+speed, where Coulomb and viscous friction are collinear). Passing a fixed reference
+(from a healthy, well-excited run of the same machine) makes excitation comparable
+across records; passing m_i = the column mean square gives the absolute measure
+1 / VIF_i (inverse variance-inflation factor), which also counts the collinearity
+built into the model. That collinearity is large for the merged friction model: on
+the paper's circle the Coulomb, sqrt and viscous columns have 1 / VIF of 0.014,
+0.002 and 0.005 (their sum is well determined, their split is not), which is why the
+relative measure is the default for gating the monitor.
 """
 
 from __future__ import annotations
@@ -126,6 +131,16 @@ def excitation_from_information(
     return np.clip(unique_information(r) / denom, 0.0, 1.0)
 
 
+def record_reference(y: FloatArray) -> FloatArray:
+    """Unique information per sample of each parameter over a whole record, (n_params,).
+
+    The default reference m_i of :func:`excitation`, for y (n_samples, n_dof, n_params).
+    """
+    y = np.asarray(y, dtype=np.float64)
+    r = np.einsum("nki,nkj->ij", y, y)
+    return unique_information(r) / max(1, y.shape[0])
+
+
 def column_mean_square(y: FloatArray) -> FloatArray:
     """Mean square of each regressor column, shape (n_params,), for y (n, n_dof, p)."""
     return np.einsum("nki,nki->i", y, y) / max(1, y.shape[0])
@@ -149,7 +164,8 @@ def excitation(
     window : float
         Memory of the estimator the excitation is reported for [s]; default 2 s.
     reference : ndarray, shape (n_params,), optional
-        Reference mean square of each column; default: over `y` itself.
+        Reference unique information per sample m_i; default
+        :func:`record_reference` of `y` itself.
 
     Examples
     --------
@@ -158,12 +174,13 @@ def excitation(
     >>> v = np.cos(t)
     >>> y = np.stack([np.tanh(v / 1e-3), v], axis=-1)[:, None, :]  # Coulomb, viscous
     >>> e = excitation(y, 0.01, 2.0)
-    >>> bool(e[-1].min() > 0.1)     # moving both ways: excited (VIF about 5 here)
+    >>> bool(e[-1].min() > 0.5)     # moving both ways, as the record does on average
     True
     >>> y_one_way = np.stack([np.ones_like(t), np.full_like(t, 0.1)], axis=-1)[:, None, :]
-    >>> float(excitation(y_one_way, 0.01, 2.0)[-1].max()) < 1e-3   # collinear
+    >>> ref = record_reference(y)    # judged against the two-way record
+    >>> float(excitation(y_one_way, 0.01, 2.0, reference=ref)[-1].max()) < 1e-3   # collinear
     True
     """
     r, w = information_matrix(y, dt, window)
-    ref = column_mean_square(np.asarray(y, dtype=np.float64)) if reference is None else reference
+    ref = record_reference(y) if reference is None else reference
     return excitation_from_information(r, w, ref)

@@ -122,6 +122,73 @@ def default_gains(
     return SlotineLiGains(lam=lam, k_v=k, gamma_inv=gam, n_dof=structure.n_dof)
 
 
+def task_gains(
+    structure: ModelStructure,
+    y_task: FloatArray,
+    *,
+    lam: float = 30.0,
+    k_v: FloatArray | float = 200.0,
+    adaptation_rate: float = 2.0,
+    ridge: float = 0.05,
+) -> SlotineLiGains:
+    """Gains with Gamma^-1 shaped by the information of the task to be tracked.
+
+    Near convergence s ~ K_v^-1 Y theta~ and the adaptation law (4) gives
+    d theta~/dt = -Gamma^-1 R theta~ with R = E[Y^T K_v^-1 Y] along the task. A diagonal
+    Gamma^-1 makes directions of R with small eigenvalues converge slowly; on the
+    paper's circle the Coulomb, sqrt and viscous columns are nearly collinear
+    (smallest eigenvalue of the normalized R about 1e-3), so that a Coulomb change
+    would take minutes to appear in the Coulomb estimate. With D = diag(R)^(1/2) and
+    the correlation matrix C = D^-1 R D^-1,
+
+        Gamma^-1 = rate (1 + ridge) D^-1 (C + ridge I)^-1 D^-1
+
+    whitens R up to the ridge: every direction converges at about `adaptation_rate`
+    [1/s] where C's eigenvalue exceeds `ridge`, and no direction is amplified more
+    than (1 + ridge) / ridge times, which bounds the noise and transient gain along
+    poorly excited directions (full whitening, ridge -> 0, destabilizes the start-up
+    transient). ridge -> inf gives the diagonal gains of :func:`default_gains`.
+
+    Parameters
+    ----------
+    y_task : ndarray, shape (n_samples, n_dof, n_params)
+        Regressor along the desired trajectory (q_d, dq_d, dq_d, ddq_d).
+
+    Examples
+    --------
+    >>> t = np.linspace(0, 2, 200)
+    >>> s = ModelStructure(axis_names=("x",), spatial_frequency=(50.0,))
+    >>> q, dq, ddq = 0.1 * np.sin(np.pi * t), 0.1 * np.pi * np.cos(np.pi * t), -0.1 * np.pi**2 * np.sin(np.pi * t)
+    >>> y = s.regressor(q[:, None], dq[:, None], dq[:, None], ddq[:, None])
+    >>> g = task_gains(s, y, k_v=100.0)
+    >>> bool(np.all(np.linalg.eigvalsh(g.gamma_inv) > 0))
+    True
+    """
+    if not (ridge > 0 and adaptation_rate > 0):
+        msg = f"ridge and adaptation_rate must be > 0, got {ridge!r}, {adaptation_rate!r}"
+        raise ValueError(msg)
+    y = as_array(y_task, "y_task", ndim=3)
+    if y.shape[1:] != (structure.n_dof, structure.n_params):
+        msg = f"y_task must have shape (n_samples, {structure.n_dof}, {structure.n_params}), got {y.shape}"
+        raise ValueError(msg)
+    k = as_spd(np.broadcast_to(np.asarray(k_v, dtype=float), (structure.n_dof,)) if np.ndim(k_v) < 2 else k_v,
+               structure.n_dof, "k_v")
+    # R = E[Y^T K_v^-1 Y]
+    k_inv_y = np.linalg.solve(k, y)
+    r = np.einsum("nki,nkj->ij", y, k_inv_y) / y.shape[0]
+    d = np.sqrt(np.diag(r))
+    if np.any(d <= 0):
+        label = structure.param_labels[int(np.argmin(d))]
+        msg = f"y_task does not excite {label} at all (zero column); choose another task"
+        raise ValueError(msg)
+    c = r / d[:, None] / d[None, :]
+    n = structure.n_params
+    core = np.linalg.solve(c + ridge * np.eye(n), np.eye(n))
+    gamma_inv = adaptation_rate * (1.0 + ridge) * core / d[:, None] / d[None, :]
+    gamma_inv = 0.5 * (gamma_inv + gamma_inv.T)
+    return SlotineLiGains(lam=lam, k_v=k, gamma_inv=gamma_inv, n_dof=structure.n_dof)
+
+
 def physical_bounds(structure: ModelStructure) -> tuple[FloatArray, FloatArray]:
     """Default projection box: inertias >= 1e-6, friction coefficients >= 0.
 

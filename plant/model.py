@@ -275,7 +275,8 @@ def xy_table(**overrides: float) -> PlantParams:
 
     Defaults (documented for reproducibility): gantry (x carriage with the y beam)
     10 kg, y slide with tool 3 kg, each driven by a belt on a 0.12 m-circumference
-    pulley with the motor rotor reflected as 0.33 kg (1.2e-4 kg m^2 / (0.0191 m)^2).
+    pulley (radius 0.0191 m); the rotors reflect as 0.8 kg (x: 2.9e-4 kg m^2 motor)
+    and 0.33 kg (y: 1.2e-4 kg m^2).
     Friction x: Coulomb 8 N, sqrt 4 N (s/m)^0.5, viscous 20 N s/m; y: 4 N, 2, 12.
     Periodic disturbance once per pulley turn (w_p = 2 pi / 0.12 m = 52.4 rad/m),
     amplitudes x (1.0, 0.5) N, y (0.6, -0.8) N: pulley eccentricity and belt tooth
@@ -289,7 +290,7 @@ def xy_table(**overrides: float) -> PlantParams:
     6.0
     """
     x = AxisParams.symmetric(
-        mass=10.0, rotor_inertia=0.33, coulomb=8.0, sqrt=4.0, viscous=20.0,
+        mass=10.0, rotor_inertia=0.8, coulomb=8.0, sqrt=4.0, viscous=20.0,
         periodic_sin=1.0, periodic_cos=0.5,
     )  # fmt: skip
     y = AxisParams.symmetric(
@@ -476,7 +477,7 @@ def inverse_dynamics(params: PlantParams, q: FloatArray, dq: FloatArray, ddq: Fl
     >>> import numpy as np
     >>> p = xy_table(periodic_sin_x=0.0, periodic_cos_x=0.0, periodic_sin_y=0.0, periodic_cos_y=0.0)
     >>> inverse_dynamics(p, np.zeros(2), np.array([0.25, 0.0]), np.array([1.0, 1.0])).round(3)
-    array([28.33,  3.33])
+    array([28.8 ,  3.33])
     """
     q, dq, ddq = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (q, dq, ddq)))
     if q.shape[-1:] != (params.n_dof,):
@@ -504,7 +505,7 @@ def mass_matrix(params: PlantParams, q: FloatArray) -> FloatArray:
     --------
     >>> import numpy as np
     >>> mass_matrix(xy_table(), np.zeros(2)).round(2)
-    array([[13.33,  0.  ],
+    array([[13.8 ,  0.  ],
            [ 0.  ,  3.33]])
     """
     q = np.asarray(q, dtype=float)

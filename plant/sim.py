@@ -384,8 +384,9 @@ class PlantSim:
                 load += pick("sqrt") * np.copysign(np.sqrt(speed), v)
             if self._has["saturating"]:
                 # capped so that exp never underflows (numpy's SIMD exp is slow there)
-                decay = np.expm1(-np.minimum(speed / p["saturating_velocity"], 40.0))
-                load -= pick("saturating") * np.copysign(decay, v)
+                # sgn(v) F_sat (1 - exp(-|v| / v_sat))
+                rise = -np.expm1(-np.minimum(speed / p["saturating_velocity"], 40.0))
+                load += pick("saturating") * np.copysign(rise, v)
         if self._has["periodic"]:
             # A_sin sin(w q) + A_cos cos(w q) = R sin(w q + psi): one sine per sub-step
             amp, shift = self._periodic_amp, self._periodic_shift
