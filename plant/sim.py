@@ -49,6 +49,7 @@ import numpy as np
 
 from ._types import FloatArray
 from .faults import Fault, FaultSchedule, apply_faults
+from .recording import Samples
 from .model import (
     AXIS_FIELDS,
     PlantParams,
@@ -537,6 +538,65 @@ class SimResult:
                 factor = factor * fault.factor_at(self.t)
                 delta = delta + fault.delta_at(self.t)
         return base * factor + delta
+
+
+    def truth_fields(self, run: int) -> list[tuple[str, str]]:
+        """(axis, name) of the plant parameters logged as ``theta_true_<name>_<axis>``.
+
+        The friction and periodic coefficients, by their symmetric alias (``coulomb``)
+        when _pos and _neg agree over the run, else both fields; plus every field a
+        fault of the run touches.
+        """
+        from .model import resolve_parameter
+
+        out: list[tuple[str, str]] = []
+        for axis in self.axis_names:
+            names = ["coulomb", "stribeck", "sqrt", "viscous", "periodic_sin", "periodic_cos"]
+            names += [f.parameter for f in self.faults[run] if f.axis == axis]
+            for alias in dict.fromkeys(names):
+                fields = resolve_parameter(alias)
+                values = [self.true_values(run, name, axis) for name in fields]
+                if len(fields) == 2 and np.array_equal(values[0], values[1]):
+                    entry = [(axis, alias)]
+                else:
+                    entry = [(axis, name) for name in fields]
+                for item in entry:
+                    if item not in out:
+                        out.append(item)
+        return out
+
+    def to_samples(self, run: int = 0, theta_labels: Sequence[str] | None = None) -> Samples:
+        """One run in the recording format, with estimates and truth as extra columns.
+
+        Extras: ``theta_hat_<label>`` for each estimated parameter (labels from the
+        estimator's model, in the order of theta_hat) and ``theta_true_<name>_<axis>``
+        for the plant parameters of :meth:`truth_fields`.
+        """
+        if not 0 <= run < self.n_runs:
+            msg = f"run must be in [0, {self.n_runs}), got {run}"
+            raise ValueError(msg)
+        extra: dict[str, FloatArray] = {}
+        if self.theta_hat is not None:
+            labels = list(theta_labels or [])
+            if len(labels) != self.theta_hat.shape[-1]:
+                msg = f"theta_labels must name the {self.theta_hat.shape[-1]} estimated parameters, got {len(labels)}"
+                raise ValueError(msg)
+            for i, label in enumerate(labels):
+                extra[f"theta_hat_{label}"] = np.array(self.theta_hat[run, :, i])
+        for axis, name in self.truth_fields(run):
+            extra[f"theta_true_{name}_{axis}"] = self.true_values(run, name, axis)
+        units = tuple("rad" if self.params[run].mechanism == "two_link_arm" else "m" for _ in self.axis_names)
+        return Samples(
+            t=np.array(self.t),
+            q=np.array(self.q[run]),
+            v=np.array(self.v[run]),
+            f=np.array(self.f[run]),
+            q_ref=np.array(self.q_ref[run]),
+            axis_names=self.axis_names,
+            axis_units=units,
+            extra=extra,
+            source=f"simulation run {run}",
+        )
 
 
 def simulate(

@@ -1,0 +1,5 @@
+"""``python -m api``: the torquewatch command line."""
+
+from .cli import main
+
+raise SystemExit(main())

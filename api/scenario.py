@@ -1,0 +1,307 @@
+"""Scenarios: a plant, a task, a controller, faults and a run length, from code or TOML.
+
+A scenario file (every table optional; defaults are the paper's XY-table setup)::
+
+    [plant]
+    preset = "xy_table"            # xy_table | xy_table_realistic | two_link_arm
+    [plant.overrides]              # <field>_<axis> = value (SI), aliases allowed
+    coulomb_y = 5.0
+
+    [trajectory]
+    kind = "circle"                # circle | point_to_point | multisine
+    radius = 0.2                   # [m]; other keys: the trajectory's fields
+    angular_velocity = 3.14159     # [rad/s]
+
+    [controller]
+    kind = "adaptive"              # adaptive | pd (adaptation off, theta_hat = 0)
+    lam = 30.0                     # [1/s]
+    k_v = [300.0, 100.0]           # [N s/m] per axis
+    adaptation_rate = 2.0          # [1/s]
+    ridge = 0.05
+    initial = "nominal"            # nominal | zero | a fraction of nominal (0.8)
+
+    [simulation]
+    duration = 20.0                # [s]
+    dt = 0.001                     # control period [s]
+    n_substeps = 2
+    seed = 0
+    log_every = 1
+
+    [[fault]]                      # any number; see plant.faults
+    kind = "abrupt"
+    axis = "y"
+    parameter = "coulomb"
+    t_start = 8.0
+    factor = 2.0
+
+Errors name the file, the table and the key.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+
+from estimator.regressor import ModelStructure
+from estimator.slotine_li import SlotineLiController, SlotineLiGains, task_gains
+from plant.faults import Fault, fault_from_mapping
+from plant.model import PlantParams, _with_overrides, two_link_arm, xy_table, xy_table_realistic
+from plant.sim import PlantSim, SimResult, Trajectory, simulate
+from plant.trajectories import Circle, MultiSine, PointToPoint
+
+from ._types import FloatArray
+from .truth import nominal_theta, task_states
+
+PLANT_PRESETS: dict[str, Callable[..., PlantParams]] = {
+    "xy_table": xy_table,
+    "xy_table_realistic": xy_table_realistic,
+    "two_link_arm": two_link_arm,
+}
+TRAJECTORIES: dict[str, type] = {"circle": Circle, "point_to_point": PointToPoint, "multisine": MultiSine}
+
+
+@dataclass(frozen=True, kw_only=True)
+class ControllerConfig:
+    """Controller settings (seed section 3.4): see the module docstring for units."""
+
+    kind: str = "adaptive"
+    lam: float = 30.0
+    k_v: tuple[float, ...] = (300.0, 100.0)
+    adaptation_rate: float = 2.0
+    ridge: float = 0.05
+    initial: str | float = "nominal"
+    bounds: bool = True
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("adaptive", "pd"):
+            msg = f"controller.kind must be 'adaptive' or 'pd', got {self.kind!r}"
+            raise ValueError(msg)
+        if isinstance(self.initial, str) and self.initial not in ("nominal", "zero"):
+            msg = f"controller.initial must be 'nominal', 'zero' or a fraction of nominal, got {self.initial!r}"
+            raise ValueError(msg)
+        if not isinstance(self.initial, str) and not (math.isfinite(self.initial) and self.initial >= 0):
+            msg = f"controller.initial as a fraction of nominal must be >= 0, got {self.initial!r}"
+            raise ValueError(msg)
+
+
+def _default_trajectory() -> Trajectory:
+    return Circle()
+
+
+@dataclass(frozen=True, kw_only=True)
+class Scenario:
+    """Everything one simulation needs. `n_runs` copies run as one batch."""
+
+    plant: PlantParams = field(default_factory=xy_table)
+    trajectory: Trajectory = field(default_factory=_default_trajectory)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    faults: tuple[Fault, ...] = ()
+    duration: float = 20.0  # [s]
+    dt: float = 1e-3  # [s]
+    n_substeps: int = 2
+    seed: int = 0
+    log_every: int = 1
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.duration) and self.duration > 0):
+            msg = f"simulation.duration must be > 0 [s], got {self.duration!r}"
+            raise ValueError(msg)
+        if self.trajectory.n_dof != self.plant.n_dof:
+            msg = f"trajectory has {self.trajectory.n_dof} axes, the plant {self.plant.n_dof}"
+            raise ValueError(msg)
+        if len(self.controller.k_v) not in (1, self.plant.n_dof):
+            msg = f"controller.k_v needs 1 or {self.plant.n_dof} values, got {len(self.controller.k_v)}"
+            raise ValueError(msg)
+
+    def structure(self) -> ModelStructure:
+        """The estimator's model for this plant (spatial frequency: a design constant)."""
+        mechanism = "two_link_arm" if self.plant.mechanism == "two_link_arm" else "cartesian"
+        freq = tuple(a.spatial_frequency for a in self.plant.axes)
+        return ModelStructure(mechanism=mechanism, axis_names=self.plant.axis_names, spatial_frequency=freq)
+
+    def start(self) -> tuple[FloatArray, FloatArray]:
+        """Initial state on the trajectory [m], [m/s]."""
+        q, dq, _ = self.trajectory.sample(np.zeros(1))
+        return q[0], dq[0]
+
+
+def _table(data: Mapping[str, object], key: str, where: str) -> dict[str, object]:
+    value = data.get(key, {})
+    if not isinstance(value, dict):
+        msg = f"{where}: [{key}] must be a table"
+        raise ValueError(msg)
+    return dict(value)
+
+
+def _construct(cls: type, values: dict[str, object], where: str) -> object:
+    known = {f.name for f in fields(cls)}
+    unknown = sorted(set(values) - known)
+    if unknown:
+        msg = f"{where}: unknown key(s) {unknown}; known: {sorted(known)}"
+        raise ValueError(msg)
+    converted = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
+    if "waypoints" in converted:
+        converted["waypoints"] = tuple(tuple(p) for p in converted["waypoints"])  # type: ignore[union-attr]
+    try:
+        return cls(**converted)
+    except (TypeError, ValueError) as exc:
+        msg = f"{where}: {exc}"
+        raise ValueError(msg) from None
+
+
+def scenario_from_mapping(data: Mapping[str, object], *, where: str = "scenario") -> Scenario:
+    """A Scenario from a parsed TOML document; errors name `where` and the table."""
+    allowed = {"plant", "trajectory", "controller", "simulation", "fault", "campaign", "monitor"}
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        msg = f"{where}: unknown table(s) {unknown}; known: {sorted(allowed)}"
+        raise ValueError(msg)
+    plant_t = _table(data, "plant", where)
+    preset = plant_t.pop("preset", "xy_table")
+    if preset not in PLANT_PRESETS:
+        msg = f"{where}: [plant] preset must be one of {sorted(PLANT_PRESETS)}, got {preset!r}"
+        raise ValueError(msg)
+    overrides = plant_t.pop("overrides", {})
+    if plant_t:
+        msg = f"{where}: [plant] unknown key(s) {sorted(plant_t)}; known: preset, overrides"
+        raise ValueError(msg)
+    try:
+        plant = _with_overrides(PLANT_PRESETS[str(preset)](), {k: float(v) for k, v in dict(overrides).items()})
+    except (TypeError, ValueError) as exc:
+        msg = f"{where}: [plant.overrides] {exc}"
+        raise ValueError(msg) from None
+    traj_t = _table(data, "trajectory", where)
+    kind = traj_t.pop("kind", "circle" if plant.mechanism != "two_link_arm" else "multisine")
+    if kind not in TRAJECTORIES:
+        msg = f"{where}: [trajectory] kind must be one of {sorted(TRAJECTORIES)}, got {kind!r}"
+        raise ValueError(msg)
+    if kind == "multisine" and plant.mechanism == "two_link_arm":
+        traj_t.setdefault("center", [0.3, 0.8])
+        traj_t.setdefault("amplitude", [0.6, 0.6])
+    trajectory = _construct(TRAJECTORIES[str(kind)], traj_t, f"{where}: [trajectory]")
+    ctl_t = _table(data, "controller", where)
+    ctl_t.setdefault("k_v", [300.0, 100.0] if plant.mechanism == "xy_table" else [20.0] * plant.n_dof)
+    controller = _construct(ControllerConfig, ctl_t, f"{where}: [controller]")
+    sim_t = _table(data, "simulation", where)
+    faults_raw = data.get("fault", [])
+    if not isinstance(faults_raw, list):
+        msg = f"{where}: 'fault' must be an array of tables ([[fault]])"
+        raise ValueError(msg)
+    faults = tuple(fault_from_mapping(f, where=f"{where}: fault {i + 1}") for i, f in enumerate(faults_raw))
+    values: dict[str, object] = {"plant": plant, "trajectory": trajectory, "controller": controller, "faults": faults}
+    for key in ("duration", "dt", "n_substeps", "seed", "log_every"):
+        if key in sim_t:
+            values[key] = sim_t.pop(key)
+    if sim_t:
+        msg = f"{where}: [simulation] unknown key(s) {sorted(sim_t)}"
+        raise ValueError(msg)
+    try:
+        return Scenario(**values)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as exc:
+        msg = f"{where}: {exc}"
+        raise ValueError(msg) from None
+
+
+def load_toml(path: str | Path) -> dict[str, object]:
+    """Parse a TOML file, with errors that name it."""
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        msg = f"{path}: no such file"
+        raise ValueError(msg) from None
+    except tomllib.TOMLDecodeError as exc:
+        msg = f"{path}: not valid TOML: {exc}"
+        raise ValueError(msg) from None
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """A Scenario from a TOML file."""
+    return scenario_from_mapping(load_toml(path), where=str(path))
+
+
+def controller_gains(scenario: Scenario, structure: ModelStructure) -> SlotineLiGains:
+    """Gains for the scenario: Gamma^-1 shaped by 4 s of the task (estimator.task_gains)."""
+    cfg = scenario.controller
+    _, q, dq, ddq = task_states(scenario.trajectory, 4.0, 4e-3)
+    k_v = np.broadcast_to(np.asarray(cfg.k_v, dtype=float), (structure.n_dof,))
+    return task_gains(
+        structure,
+        structure.regressor(q, dq, dq, ddq),
+        lam=cfg.lam,
+        k_v=k_v,
+        adaptation_rate=cfg.adaptation_rate,
+        ridge=cfg.ridge,
+    )
+
+
+def initial_theta(scenario: Scenario, structure: ModelStructure) -> FloatArray:
+    """theta_hat(0) (n_params,) as the scenario asks: nominal, zero or a fraction."""
+    initial = scenario.controller.initial
+    if scenario.controller.kind == "pd" or initial == "zero":
+        return np.zeros(structure.n_params)
+    theta, _ = nominal_theta(scenario.plant, structure, scenario.trajectory)
+    return theta if initial == "nominal" else float(initial) * theta
+
+
+def build_controller(scenario: Scenario, structure: ModelStructure, theta0: FloatArray) -> SlotineLiController:
+    """The scenario's controller; theta0 is (n_params,) or (n_runs, n_params)."""
+    cfg = scenario.controller
+    return SlotineLiController(
+        structure,
+        controller_gains(scenario, structure),
+        dt=scenario.dt,
+        theta0=theta0,
+        adapt=cfg.kind == "adaptive",
+        bounds="physical" if cfg.bounds else None,
+    )
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class ScenarioResult:
+    """A simulated scenario: the logged signals and the estimator's labels."""
+
+    scenario: Scenario
+    sim: SimResult
+    param_labels: tuple[str, ...]
+
+    def to_samples(self, run: int = 0):  # noqa: ANN201 (plant.recording.Samples)
+        """Run `run` as Samples in the recording format (estimates and truth as extras)."""
+        labels = self.param_labels if self.sim.theta_hat is not None else None
+        return self.sim.to_samples(run, labels)
+
+    def to_frame(self, run: int = 0):  # noqa: ANN201 (pandas.DataFrame)
+        """Run `run` as a recording-format DataFrame."""
+        return self.to_samples(run).to_frame()
+
+
+def run_scenario(
+    scenario: Scenario,
+    *,
+    faults_per_run: tuple[tuple[Fault, ...], ...] | None = None,
+    seeds: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> ScenarioResult:
+    """Simulate `scenario` (one run, or one run per entry of `faults_per_run`)."""
+    structure = scenario.structure()
+    runs = faults_per_run if faults_per_run is not None else (scenario.faults,)
+    theta0 = initial_theta(scenario, structure)
+    controller = build_controller(scenario, structure, np.broadcast_to(theta0, (len(runs), structure.n_params)))
+    q0, dq0 = scenario.start()
+    sim = PlantSim(
+        scenario.plant,
+        n_runs=len(runs),
+        dt=scenario.dt,
+        n_substeps=scenario.n_substeps,
+        faults=[list(f) for f in runs],
+        q0=q0,
+        dq0=dq0,
+        seed=scenario.seed if seeds is None else seeds,
+    )
+    res = simulate(sim, controller, scenario.trajectory, scenario.duration, log_every=scenario.log_every, progress=progress)
+    return ScenarioResult(scenario=scenario, sim=res, param_labels=structure.param_labels)
