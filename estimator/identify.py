@@ -719,7 +719,7 @@ class _Layout:
             rel_axis.append(np.sqrt(rss / np.where(f2 > 0, f2, 1.0)) * (f2 > 0))
             infl.append(kappa)
         scale = (w2 / w)[..., None, None]
-        cov = scale * np.einsum("...ij,...jk,...lk->...il", r_inv, b, r_inv)
+        r_inv_b = r_inv @ b
         bad |= ~present
         out = {
             "theta": theta,
@@ -730,12 +730,14 @@ class _Layout:
             "r_mat": r_mat,
         }
         if full:
+            cov = scale * (r_inv_b @ np.swapaxes(r_inv, -1, -2))
             cov = np.where(bad[..., :, None] | bad[..., None, :], 0.0, cov)
             idx = np.arange(self.p)
             cov[..., idx, idx] = np.where(bad, np.inf, cov[..., idx, idx])
             out["cov"] = cov
         else:
-            var = np.diagonal(cov, axis1=-2, axis2=-1)
+            # only the diagonal of R^-1 B R^-T
+            var = scale[..., 0] * np.sum(r_inv_b * r_inv, axis=-1)
             out["var"] = np.where(bad, np.inf, var)
         return out
 

@@ -801,7 +801,7 @@ def read_recording(
 def iter_recording(
     path: str | os.PathLike[str],
     *,
-    chunk_rows: int = 500_000,
+    chunk_rows: int = 100_000,
     axis_units: Mapping[str, str] | str | None = None,
     rtol_dt: float = RTOL_DT,
 ) -> Iterator[Samples]:
