@@ -63,8 +63,8 @@ def settle_length(sos: FloatArray, tolerance: float) -> int:
     """Samples after which the filter's slowest mode has decayed below `tolerance`.
 
     For the default 4th-order Butterworth at 1/10 of the sampling rate the slowest
-    pole has radius 0.795: 32 samples for 1e-3, 162 for 1e-16 (one more than the
-    decay needs, for the central-difference stencil).
+    pole has radius 0.795: 32 samples for 1e-3, 162 for 1e-16 (the decay length
+    rounded up, plus one).
 
     Examples
     --------

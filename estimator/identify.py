@@ -431,6 +431,21 @@ class IdentificationResult:
         Sampling period of the recording [s].
     filters : FilterSettings
         Settings used, with the resolved cutoff [Hz].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> s = ModelStructure(axis_names=("x",), spatial_frequency=(1.0,), periodic=False)
+    >>> t = np.arange(0.0, 10.0, 0.001)
+    >>> q = (0.1 * np.sin(2 * np.pi * 0.5 * t) + 0.02 * np.sin(2 * np.pi * 2.1 * t))[:, None]
+    >>> dq = np.gradient(q, t, axis=0)
+    >>> f = s.regressor(q, dq, dq, np.gradient(dq, t, axis=0)) @ np.array([4.0, 5.0, 0.0, 20.0])
+    >>> f = f + np.random.default_rng(0).normal(0.0, 0.2, f.shape)
+    >>> res = identify(t, q, f, s)
+    >>> res.labels, res.units[-1], res.std.shape
+    (('inertia_x', 'coulomb_x', 'sqrt_x', 'viscous_x'), 'N s/m', (4,))
+    >>> round(res.to_dict()["viscous_x"]), res.filters.cutoff
+    (20, 100.0)
     """
 
     labels: tuple[str, ...]
@@ -484,7 +499,8 @@ class WindowedResult:
     excitation : ndarray, shape (n_windows, n_params)
     n_samples : ndarray of int, shape (n_windows,)
     window : float
-        Nominal window length T [s]: window j holds the samples with
+        Nominal window length T [s] (see :func:`identify_windows` for an example):
+        window j holds the samples with
         t0 + j T <= t < t0 + (j + 1) T (t0 the record's first time); a window with
         less than half of its samples (the first and last, after the filters' edge
         margins) is dropped.
@@ -553,6 +569,8 @@ class TrajectoryResult:
         tau of the exponential forgetting [s].
     output_period : float
         Spacing of the output times [s].
+
+    See :func:`track` for an example.
     """
 
     labels: tuple[str, ...]
@@ -583,7 +601,7 @@ class TrajectoryResult:
 @dataclass(frozen=True, slots=True, kw_only=True)
 class RunIdentification:
     """Everything identified from one run: batch, windows (optional), trajectory
-    (optional)."""
+    (optional); see :func:`identify_run` for an example."""
 
     batch: IdentificationResult
     windows: WindowedResult | None
@@ -602,6 +620,8 @@ class RegressionData:
         Filtered regressor.
     f : ndarray, shape (n, n_dof)
         Filtered force [N or N m].
+
+    See :func:`regression_data` for an example.
     """
 
     labels: tuple[str, ...]

@@ -25,6 +25,10 @@ non-increasing or duplicated timestamps, and irregular sampling (or, with
 linear interpolation, others by holding the previous value). :func:`check_sampling`
 refuses a sampling period too coarse for an analysis of a given bandwidth.
 
+CSV keeps every float64 exactly (shortest round-trip repr) but re-infers the dtype of
+extras on reading: a string extra that looks numeric ("007") comes back as a number;
+Parquet keeps dtypes.
+
 Writing is atomic: the file is written next to its destination under a temporary
 name and moved into place with ``os.replace``, so an existing recording is never
 lost or left half-written.

@@ -133,6 +133,16 @@ def test_chunked_processing_equals_one_piece(record) -> None:
         )
 
 
+def test_unix_time_base_gives_the_same_estimates(record) -> None:
+    t, q, f = record
+    rel = identify_run(t, q, f, STRUCTURE, window=5.0, forgetting_time=None)
+    unix = identify_run(1.7e9 + t, q, f, STRUCTURE, window=5.0, forgetting_time=None)
+    # dt from 20 s of UNIX time carries 1e-8 relative rounding
+    np.testing.assert_allclose(unix.batch.theta, rel.batch.theta, rtol=1e-6)
+    np.testing.assert_allclose(unix.windows.t_start - 1.7e9, rel.windows.t_start, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(unix.windows.theta, rel.windows.theta, rtol=1e-6)
+
+
 def test_recursive_estimate_is_exponentially_weighted_least_squares(record) -> None:
     t, q, f = record
     tau, period = 2.0, 0.5
@@ -154,6 +164,18 @@ def test_recursive_estimate_is_exponentially_weighted_least_squares(record) -> N
     assert np.all((tr.excitation >= 0) & (tr.excitation <= 1))
     assert np.isinf(tr.variance[0]).all()  # one sample cannot fix 12 parameters
     assert np.all(np.isfinite(tr.variance[-10:]))
+
+
+def test_growing_memory_trajectory_ends_at_the_batch_estimate(record) -> None:
+    t, q, f = record
+    run = identify_run(
+        t, q, f, STRUCTURE, window=None, forgetting_time=math.inf, output_period=0.01
+    )
+    np.testing.assert_allclose(run.trajectory.theta_hat[-1], run.batch.theta, rtol=1e-9)
+    batch_var = np.diagonal(run.batch.covariance)
+    np.testing.assert_allclose(run.trajectory.variance[-1], batch_var, rtol=1e-7)
+    np.testing.assert_allclose(run.trajectory.excitation[-1], run.batch.excitation, rtol=1e-9)
+    assert run.trajectory.t[-1] == run.batch.t_end
 
 
 def test_covariance_matches_the_spread_over_noise_seeds() -> None:
