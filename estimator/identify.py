@@ -914,13 +914,23 @@ class IdentificationStream:
             msg = "update after finish(): start a new IdentificationStream"
             raise RuntimeError(msg)
         n_dof = self.spec.n_dof
-        t = as_array(t, "t", ndim=1)
+        t = as_array(t, "t", ndim=1, finite=False)
         n = t.shape[0]
-        q = as_array(q, "q", ndim=2)
-        f = as_array(f, "f", ndim=2)
+        q = as_array(q, "q", ndim=2, finite=False)
+        f = as_array(f, "f", ndim=2, finite=False)
         for name, arr in (("q", q), ("f", f)):
             if arr.shape != (n, n_dof):
                 msg = f"{name} must have shape (n_samples, n_dof) = ({n}, {n_dof}), got {arr.shape}"
+                raise ValueError(msg)
+        for name, arr in (("t", t), ("q", q), ("f", f)):
+            bad = ~np.isfinite(arr)
+            if bad.any():
+                k = np.argwhere(bad)[0]
+                axis = f", axis {self.spec.axis_names[k[1]]!r}" if arr.ndim == 2 else ""
+                msg = (
+                    f"{name} must be finite, got {float(arr[tuple(k)])!r} at sample "
+                    f"{self._n_seen + int(k[0])} (0-based){axis}"
+                )
                 raise ValueError(msg)
         if n == 0:
             return

@@ -479,7 +479,7 @@ def _short(t, q, f):
     [
         (_one_dimensional, r"q must have 2 dimension\(s\)"),
         (_two_axes, r"q must have shape \(n_samples, n_dof\) = \(3000, 1\)"),
-        (_nan_force, r"f must be finite, got .*nan.* at index \(5, 0\)"),
+        (_nan_force, r"f must be finite, got nan at sample 5 \(0-based\), axis 'x'"),
         (_time_jump, r"regular steps of dt.*between samples 1499 and 1500"),
         (_reversed, "t must increase"),
         (_short, "recording too short for identification"),
@@ -556,6 +556,10 @@ def test_stream_refuses_a_gap_between_chunks_and_use_after_finish() -> None:
     stream.update(t[:1000], q[:1000], f[:1000])
     with pytest.raises(ValueError, match="between samples 999 and 1000"):
         stream.update(t[1001:], q[1001:], f[1001:])
+    bad = f[1000:1100].copy()
+    bad[7] = np.inf
+    with pytest.raises(ValueError, match=r"f must be finite, got inf at sample 1007 \(0-based\)"):
+        stream.update(t[1000:1100], q[1000:1100], bad)
     stream.update(t[1000:], q[1000:], f[1000:])
     stream.finish()
     with pytest.raises(RuntimeError, match="update after finish"):
