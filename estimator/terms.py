@@ -212,3 +212,6 @@ def term(name: str) -> Term:
     except KeyError:
         msg = f"unknown term {name!r}; the catalog has {sorted(CATALOG)}"
         raise ValueError(msg) from None
+
+
+__all__ = ["CATALOG", "OFFSET", "ColumnFunction", "Term", "revolute_unit", "term"]
