@@ -307,6 +307,11 @@ class SlotineLiController:
         self._n_axis = len(structure.axis_param_names)
         self._state: dict[str, FloatArray] | None = None
         self._single = theta.ndim == 1  # the last step had unbatched (n_dof,) inputs
+        self._bounded_labels = (
+            np.flatnonzero(np.isfinite(self.bounds[0]) | np.isfinite(self.bounds[1]))
+            if self.bounds is not None
+            else np.zeros(0, dtype=np.intp)
+        )
 
     # -- internal layout ---------------------------------------------------------------
     # theta_hat lives as (n_params, n_runs), runs innermost in memory. Its per-axis part
@@ -439,4 +444,35 @@ class SlotineLiController:
         if mech_cols is not None:
             yts[:n_mech] = np.einsum("rik,ri->kr", mech_cols, s)
         self._axis_view(yts[n_mech:])[...] = yts_axis
-        state["theta"] += self.dt * (self.gains.gamma_inv @ yts)
+        gamma_inv = self.gains.gamma_inv
+        step = self.dt * (gamma_inv @ yts)
+        theta = state["theta"]
+        if self.bounds is not None:
+            self._project(theta, step, gamma_inv)
+        theta += step
+
+    def _project(self, theta: FloatArray, step: FloatArray, gamma_inv: FloatArray) -> None:
+        """Projection of the adaptation step onto the box in the Gamma metric (in place).
+
+        For a parameter i on its bound with the step pointing out of the box, the step
+        loses its component along Gamma^-1 e_i: step -= Gamma^-1[:, i] step_i /
+        Gamma^-1[i, i], which zeroes step_i and moves the other estimates as the
+        constrained gradient flow does (Ioannou and Sun, Robust Adaptive Control,
+        section 4.7). Clipping each coordinate instead is that projection only for a
+        diagonal Gamma^-1; with a full one it can hold an estimate on its bound for good.
+        Several active bounds are projected one after another (exact when their columns
+        of Gamma^-1 do not overlap, an approximation otherwise); the final clip keeps
+        rounding inside the box.
+        """
+        lower, upper = self.bounds  # type: ignore[misc]
+        rows = self._bounded_labels
+        new = theta[rows] + step[rows]
+        leaving = (new < lower[rows, None]) | (new > upper[rows, None])
+        if not leaving.any():  # the usual case: one vectorized test per period
+            return
+        for k in np.flatnonzero(leaving.any(axis=1)):
+            i = rows[k]
+            target = np.clip(theta[i] + step[i], lower[i], upper[i])
+            # the part of step_i that would leave the box; what stays reaches the bound
+            excess = theta[i] + step[i] - target
+            step -= np.outer(gamma_inv[:, i] / gamma_inv[i, i], excess)

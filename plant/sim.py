@@ -20,9 +20,10 @@ friction-free velocity v* and the threshold c = h (M^-1)_ii F_static,
     v+ = v* - clip(v*, -c_neg, c_pos)
 
 which sticks exactly (v+ = 0) when the applied force cannot overcome static friction,
-and never chatters, whatever h. For the XY-table (M diagonal) this is exact; for the
-coupled arm it is the Jacobi approximation (off-diagonal terms of M^-1 are ignored for
-the static friction only). Velocity-dependent friction beyond the static level is
+and never chatters, whatever h. For the XY-table (M diagonal) this is exact. For the
+coupled arm the rule is applied per axis with (M^-1)_ii to find each axis' friction
+force, which then acts through the full M^-1: exact while the axes slide, a Jacobi
+approximation of the stick condition when one axis sticks while the other moves. Velocity-dependent friction beyond the static level is
 explicit, which needs h F_v / m < 1 (checked). A compliant transmission splits an axis
 into a motor inertia b and the load: b dv_m = f - F_t, with the transmission force
 F_t = k dz(theta - q, backlash) + c (v_m - v) (dz: dead zone of the backlash), also
@@ -427,9 +428,16 @@ class PlantSim:
         if self._diagonal:
             h_inv_m = self._h_inv_m
             v_free = v + h_inv_m * (drive - load)
+            v_new = v_free - np.minimum(np.maximum(v_free, -h_inv_m * fs_neg), h_inv_m * fs_pos)
         else:
-            h_inv_m, v_free = self._arm_free_velocity(q, v, drive - load)
-        v_new = v_free - np.minimum(np.maximum(v_free, -h_inv_m * fs_neg), h_inv_m * fs_pos)
+            # Coupled axes: the per-axis rule gives each axis' friction force (exactly +-F_s
+            # while sliding), which then acts through the full M^-1 on both axes.
+            minv, v_free = self._arm_free_velocity(q, v, drive - load)
+            h_inv_diag = np.stack((minv[0], minv[2]), axis=-1)
+            impulse = np.minimum(np.maximum(v_free, -h_inv_diag * fs_neg), h_inv_diag * fs_pos) / h_inv_diag
+            v_new = np.copy(v_free)
+            v_new[:, 0] -= minv[0] * impulse[:, 0] + minv[1] * impulse[:, 1]
+            v_new[:, 1] -= minv[1] * impulse[:, 0] + minv[2] * impulse[:, 1]
         self._q = q + h * v_new
         self._v = v_new
         if self._any_compliant:
@@ -439,24 +447,19 @@ class PlantSim:
             self._theta = self._q
             self._v_m = v_new
 
-    def _arm_free_velocity(self, q: FloatArray, v: FloatArray, force: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """h diag(M^-1) and v + h M^-1 force for the two-link arm (analytic 2x2 inverse)."""
+    def _arm_free_velocity(self, q: FloatArray, v: FloatArray, force: FloatArray) -> tuple[tuple[FloatArray, ...], FloatArray]:
+        """h M^-1 as its entries (h m11^-1, h m12^-1, h m22^-1), and v + h M^-1 force (arm)."""
         p1, p2, p3 = self._arm_p
         c2 = np.cos(q[:, 1])
         m11 = p1 + p2 + 2.0 * p3 * c2 + self._b_rigid[:, 0]
         m12 = p2 + p3 * c2
         m22 = p2 + self._b_rigid[:, 1]
-        det = m11 * m22 - m12 * m12
-        h_det = self.h / det
-        a1 = h_det * (m22 * force[:, 0] - m12 * force[:, 1])
-        a2 = h_det * (m11 * force[:, 1] - m12 * force[:, 0])
-        h_inv_diag = np.empty_like(v)
-        h_inv_diag[:, 0] = h_det * m22
-        h_inv_diag[:, 1] = h_det * m11
+        h_det = self.h / (m11 * m22 - m12 * m12)
+        minv = (h_det * m22, -h_det * m12, h_det * m11)
         v_free = np.copy(v)
-        v_free[:, 0] += a1
-        v_free[:, 1] += a2
-        return h_inv_diag, v_free
+        v_free[:, 0] += minv[0] * force[:, 0] + minv[1] * force[:, 1]
+        v_free[:, 1] += minv[1] * force[:, 0] + minv[2] * force[:, 1]
+        return minv, v_free
 
     def validate_faults(self, t_final: float) -> None:
         """Refuse faults that leave a parameter's physical range before `t_final` [s]."""
