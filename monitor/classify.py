@@ -1,0 +1,367 @@
+"""Break or wear: likelihood ratio of a step against a ramp over the same window.
+
+Seed section 2.2: a broken part shows as a fast change of a parameter, a wearing part
+as a gradual one. The change happens to the *physical* parameter theta(t); the
+estimates x_i see it through the adaptation law's low-pass, the same low-pass that
+colours their noise. With the baseline's AR model (:mod:`monitor.reference`) as that
+low-pass (unit gain at frequency 0), the prewhitened estimates are
+
+    (W x)_i = D_i theta(t_i) + e_i,      D_i = (1 - sum_j phi_{m_i,j}) / sqrt(v_{m_i} w_i),
+
+e_i white with unit variance (W the prewhitening predictor, m_i its order at sample
+i, w_i the relative variance). Over a window around a detected change two models of
+theta with the same number of free parameters compete:
+
+    step   M_s(tau): theta(t) = a + Delta 1[t >= t_tau]
+    ramp   M_r(tau): theta(t) = a + beta max(0, t - t_tau)
+
+Both are fitted by least squares in the whitened domain (generalized least squares),
+the change time tau searched over the window (at least 2 samples on each side). With
+RSS_m = min_tau |W x - D X_m(tau) b_m|^2,
+
+    Lambda = RSS_r - RSS_s = 2 log( L_s / L_r )     (profile likelihoods)
+
+and the decision, maximum likelihood between equal-dimension models (the Bayes rule
+with equal priors), is
+
+    kind = break  if Lambda > 0,   wear  otherwise.
+
+The two are told apart at level alpha when |Lambda| >= chi2_{1, 1-alpha}; a ramp so
+fast that this fails is a step for all the data can tell. For a ramp of total rise
+Delta over a duration T_r the expected Lambda is the separability (the step's misfit
+inside the ramp has mean square Delta^2 / 12)
+
+    S = Delta^2 (T_r / T_s) / (12 sigma_lr^2)
+
+with sigma_lr the long-run std per sample and T_s the sample period
+(:func:`separability`); a ramp with S below chi2_{1, 1-alpha} counts as either.
+
+:func:`classify` adds the two other outcomes: insufficient_excitation when the window's
+mean excitation is below the threshold, and none when neither change model beats the
+constant model: RSS_0 - min(RSS_s, RSS_r) < chi2_{2} critical value at level
+alpha / n_tau (Bonferroni over the n_tau candidate change times).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from enum import StrEnum
+
+import numpy as np
+from scipy.stats import chi2
+
+from . import _validate as v
+from ._types import FloatArray
+from .reference import Reference, predictor_orders, whiten
+
+#: Fewest samples in a window that :func:`fit_change` accepts.
+MIN_WINDOW = 6
+#: Default excitation threshold (see :mod:`monitor.monitor`).
+EXCITATION_THRESHOLD = 0.05
+
+
+class FaultKind(StrEnum):
+    """What a parameter's estimates show.
+
+    Examples
+    --------
+    >>> FaultKind("break") is FaultKind.BREAK, str(FaultKind.WEAR)
+    (True, 'wear')
+    """
+
+    NONE = "none"
+    BREAK = "break"
+    WEAR = "wear"
+    INSUFFICIENT_EXCITATION = "insufficient_excitation"
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ChangeFit:
+    """Step and ramp fits of one window (all floats in parameter units and seconds).
+
+    Attributes
+    ----------
+    kind : FaultKind
+        BREAK if the step fits better (Lambda > 0), else WEAR.
+    log_likelihood_ratio : float
+        Lambda / 2 = log(L_step / L_ramp).
+    distinguishable : bool
+        |Lambda| >= chi2_{1, confidence}.
+    change_statistic : float
+        RSS_0 - min(RSS_s, RSS_r): evidence for any change.
+    onset, onset_low, onset_high : float
+        Change time of the chosen model and its likelihood interval
+        {tau: RSS(tau) - RSS_min <= chi2_{1, confidence}} [s].
+    value_before, value_before_std : float
+        Level before the change.
+    value_after, value_after_std : float
+        Level after the step, or of the ramp at the window's last sample.
+    slope, slope_std : float
+        Ramp slope [parameter unit / s] (of the ramp model, whichever wins).
+    step_onset, ramp_onset : float
+        Best change time of each model [s].
+    n_samples : int
+        Window length.
+    t_end : float
+        Time of the window's last sample [s].
+    """
+
+    kind: FaultKind
+    log_likelihood_ratio: float
+    distinguishable: bool
+    change_statistic: float
+    onset: float
+    onset_low: float
+    onset_high: float
+    value_before: float
+    value_before_std: float
+    value_after: float
+    value_after_std: float
+    slope: float
+    slope_std: float
+    step_onset: float
+    ramp_onset: float
+    n_samples: int
+    t_end: float
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready dict (kind as its string)."""
+        d = asdict(self)
+        d["kind"] = str(self.kind)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> ChangeFit:
+        """Inverse of :meth:`to_dict`."""
+        return cls(**{**d, "kind": FaultKind(d["kind"])})
+
+
+def _regress(cw: FloatArray, xw: FloatArray, yw: FloatArray) -> tuple[FloatArray, ...]:
+    """Two-column least squares [c, x_k] for every row k of xw; RSS and normal matrix."""
+    a00 = float(cw @ cw)
+    a01 = xw @ cw
+    a11 = np.einsum("kn,kn->k", xw, xw)
+    b0 = float(cw @ yw)
+    b1 = xw @ yw
+    det = a00 * a11 - a01 * a01
+    ok = det > 1e-12 * a00 * np.maximum(a11, 1e-300)
+    det = np.where(ok, det, 1.0)
+    beta0 = (a11 * b0 - a01 * b1) / det
+    beta1 = (a00 * b1 - a01 * b0) / det
+    rss = np.where(ok, float(yw @ yw) - (beta0 * b0 + beta1 * b1), np.inf)
+    return rss, beta0, beta1, a01, a11, a00
+
+
+def fit_change(
+    t: FloatArray,
+    x: FloatArray,
+    reference: Reference,
+    *,
+    weights: FloatArray | None = None,
+    starts: FloatArray | None = None,
+    confidence: float = 0.95,
+) -> ChangeFit:
+    """GLS fits of the step and ramp models with the change time searched.
+
+    Parameters
+    ----------
+    t : ndarray, shape (n_samples,)
+        Times [s], non-decreasing, n_samples >= 6.
+    x : ndarray, shape (n_samples,)
+        Estimates [parameter unit], finite.
+    reference : Reference
+        Baseline noise model (prewhitening and low-pass gain D; its mean only centers
+        the data).
+    weights : ndarray, shape (n_samples,), optional
+        Relative variance of each sample.
+    starts : ndarray of bool, shape (n_samples,), optional
+        Predictor restarts (gaps), as in :func:`monitor.reference.whiten`.
+    confidence : float
+        Level of the intervals and of ``distinguishable``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> ref = Reference(mean=1.0, coefficients=((),), innovation_var=(0.01,),
+    ...                 n_samples=1000, phi_sum_se=0.0)
+    >>> t = np.arange(100) * 0.1
+    >>> noise = np.random.default_rng(0).normal(0.0, 0.1, 100)
+    >>> fit = fit_change(t, 1.0 + 0.5 * (t >= 6.0) + noise, ref)
+    >>> str(fit.kind), round(fit.onset, 2), round(fit.value_after - fit.value_before, 1)
+    ('break', 5.95, 0.5)
+    >>> fit = fit_change(t, 1.0 + 0.2 * np.maximum(t - 4.0, 0.0) + noise, ref)
+    >>> str(fit.kind), round(fit.slope, 1)
+    ('wear', 0.2)
+    """
+    t = v.as_array(t, "t", ndim=1)
+    x = v.as_array(x, "x", ndim=1)
+    n = t.size
+    if x.shape != t.shape or n < MIN_WINDOW:
+        msg = f"x must have the shape of t with >= {MIN_WINDOW} samples, got {x.shape}, {t.shape}"
+        raise ValueError(msg)
+    confidence = v.open_unit(confidence, "confidence")
+    w = None if weights is None else v.as_array(weights, "weights", ndim=1)
+    ks = np.arange(2, n - 1)
+    idx = np.arange(n)
+    steps = (idx[None, :] >= ks[:, None]).astype(np.float64)
+    ramps = np.maximum(t[None, :] - t[ks][:, None], 0.0)
+    yw = whiten(reference, x, weights=w, starts=starts)
+    # D_i = (1 - sum_j phi_{m_i,j}) / sqrt(v_{m_i} w_i): gain from theta to W x
+    orders = predictor_orders(reference.order, n, starts)
+    gains = np.array([1.0 - sum(row) for row in reference.coefficients])
+    cw = gains[orders] / np.asarray(reference.innovation_std)[orders]
+    if w is not None:
+        cw = cw / np.sqrt(w)
+    sw = steps * cw
+    rw = ramps * cw
+    rss_s, b0_s, b1_s, a01_s, a11_s, a00 = _regress(cw, sw, yw)
+    rss_r, b0_r, b1_r, a01_r, a11_r, _ = _regress(cw, rw, yw)
+    rss0 = float(yw @ yw) - float(cw @ yw) ** 2 / a00
+    js = int(np.argmin(rss_s))
+    jr = int(np.argmin(rss_r))
+    lam = float(rss_r[jr] - rss_s[js])
+    kind = FaultKind.BREAK if lam > 0.0 else FaultKind.WEAR
+    crit1 = float(chi2.ppf(confidence, 1))
+
+    def cov(j: int, a01: FloatArray, a11: FloatArray, rss: float) -> tuple[float, float, float]:
+        # sigma^2 (X'X)^-1 with sigma^2 = max(1, RSS / (n - 3)): the baseline noise, or
+        # larger when the window misfits both models.
+        s2 = max(1.0, rss / max(n - 3, 1))
+        det = a00 * a11[j] - a01[j] ** 2
+        return s2 * a11[j] / det, -s2 * a01[j] / det, s2 * a00 / det
+
+    mean = reference.mean
+    c00, c01, c11 = cov(jr, a01_r, a11_r, float(rss_r[jr]))
+    slope = float(b1_r[jr])
+    slope_std = math.sqrt(max(c11, 0.0))
+    step_onset = float(0.5 * (t[ks[js] - 1] + t[ks[js]]))
+    ramp_onset = float(t[ks[jr]])
+    if kind is FaultKind.BREAK:
+        s00, s01, s11 = cov(js, a01_s, a11_s, float(rss_s[js]))
+        before = mean + float(b0_s[js])
+        after = before + float(b1_s[js])
+        before_var, after_var = s00, s00 + 2.0 * s01 + s11
+        within = rss_s <= rss_s[js] + crit1
+        times = 0.5 * (t[ks - 1] + t[ks])
+        onset = step_onset
+    else:
+        span = float(t[-1] - t[ks[jr]])
+        before = mean + float(b0_r[jr])
+        after = before + slope * span
+        before_var, after_var = c00, c00 + 2.0 * span * c01 + span * span * c11
+        within = rss_r <= rss_r[jr] + crit1
+        times = t[ks]
+        onset = ramp_onset
+    return ChangeFit(
+        kind=kind,
+        log_likelihood_ratio=0.5 * lam,
+        distinguishable=abs(lam) >= crit1,
+        change_statistic=rss0 - float(min(rss_s[js], rss_r[jr])),
+        onset=onset,
+        onset_low=float(times[within].min()),
+        onset_high=float(times[within].max()),
+        value_before=before,
+        value_before_std=math.sqrt(max(before_var, 0.0)),
+        value_after=after,
+        value_after_std=math.sqrt(max(after_var, 0.0)),
+        slope=slope,
+        slope_std=slope_std,
+        step_onset=step_onset,
+        ramp_onset=ramp_onset,
+        n_samples=n,
+        t_end=float(t[-1]),
+    )
+
+
+def classify(
+    t: FloatArray,
+    x: FloatArray,
+    reference: Reference,
+    *,
+    weights: FloatArray | None = None,
+    excitation: FloatArray | None = None,
+    excitation_threshold: float = EXCITATION_THRESHOLD,
+    level: float = 0.05,
+) -> FaultKind:
+    """Classify a window of estimates as none, break, wear or insufficient_excitation.
+
+    Parameters
+    ----------
+    t, x : ndarray, shape (n_samples,)
+        Times [s] and estimates [parameter unit] of the window.
+    reference : Reference
+        Healthy-baseline noise model.
+    weights : ndarray, shape (n_samples,), optional
+        Relative variances.
+    excitation : ndarray, shape (n_samples,), optional
+        Excitation in [0, 1]; a window mean below `excitation_threshold` gives
+        insufficient_excitation.
+    level : float
+        Significance level of the change test (module docstring).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> ref = Reference(mean=1.0, coefficients=((),), innovation_var=(0.01,),
+    ...                 n_samples=1000, phi_sum_se=0.0)
+    >>> t = np.arange(100) * 0.1
+    >>> noise = np.random.default_rng(0).normal(0.0, 0.1, 100)
+    >>> str(classify(t, 1.0 + noise, ref)), str(classify(t, 1.5 + noise - 0.5 * (t < 5), ref))
+    ('none', 'break')
+    >>> str(classify(t, 1.0 + noise, ref, excitation=np.full(100, 0.01)))
+    'insufficient_excitation'
+    """
+    level = v.open_unit(level, "level")
+    if excitation is not None:
+        exc = v.as_array(excitation, "excitation", ndim=1)
+        if float(np.mean(exc)) < excitation_threshold:
+            return FaultKind.INSUFFICIENT_EXCITATION
+    fit = fit_change(t, x, reference, weights=weights, confidence=1.0 - level)
+    n_tau = max(np.asarray(t).size - 3, 1)
+    if fit.change_statistic < float(chi2.isf(level / n_tau, 2)):
+        return FaultKind.NONE
+    return fit.kind
+
+
+def separability(delta: float, duration: float, *, long_run_std: float,
+                 sample_period: float) -> float:
+    """Expected step-vs-ramp log-likelihood statistic of a ramp: Delta^2 (T_r/T_s) / (12 sigma^2).
+
+    Parameters
+    ----------
+    delta : float
+        Total rise of the ramp [parameter unit].
+    duration : float
+        Ramp duration T_r [s] (for a ramp still running at detection: its age then).
+    long_run_std : float
+        sigma_lr of the estimates per sample [parameter unit].
+    sample_period : float
+        T_s [s].
+
+    Examples
+    --------
+    >>> round(separability(1.0, 1.2, long_run_std=0.1, sample_period=0.1), 9)
+    100.0
+    """
+    v.as_float(delta, "delta")
+    v.non_negative(duration, "duration", "[s]")
+    sigma = v.positive(long_run_std, "long_run_std", "[parameter unit]")
+    period = v.positive(sample_period, "sample_period", "[s]")
+    return float(delta * delta * (duration / period) / (12.0 * sigma * sigma))
+
+
+def ramp_separable(delta: float, duration: float, *, long_run_std: float,
+                   sample_period: float, level: float = 0.05) -> bool:
+    """Whether a ramp can be told from a step: separability >= chi2_{1, 1 - level}.
+
+    Examples
+    --------
+    >>> ramp_separable(1.0, 1.2, long_run_std=0.1, sample_period=0.1)
+    True
+    >>> ramp_separable(0.1, 0.3, long_run_std=0.1, sample_period=0.1)
+    False
+    """
+    level = v.open_unit(level, "level")
+    s = separability(delta, duration, long_run_std=long_run_std, sample_period=sample_period)
+    return s >= float(chi2.ppf(1.0 - level, 1))
