@@ -1,7 +1,8 @@
 """The model the controller believes: regressor of the merged friction and periodic-
 disturbance model (de Jager 1994, seed sections 3.2-3.4), the Slotine-Li adaptive
 controller with projection and gain validation, the excitation measure, and offline
-identification of recordings. Imports nothing from plant, monitor or api."""
+identification of recordings with a catalog of extra terms. Imports nothing from
+plant, monitor or api."""
 
 from .disturbance import PERIODIC_NAMES, PERIODIC_NAMES_DIRECTIONAL, periodic_columns
 from .excitation import (
@@ -13,23 +14,73 @@ from .excitation import (
     unique_information,
 )
 from .friction import FRICTION_NAMES, FRICTION_NAMES_DIRECTIONAL, friction_columns, smooth_sign
+from .identify import (
+    FilterSettings,
+    IdentificationResult,
+    IdentificationStream,
+    RegressionData,
+    RegressorSpec,
+    RunIdentification,
+    TrajectoryResult,
+    WindowedResult,
+    identify,
+    identify_run,
+    identify_windows,
+    regression_data,
+    relative_force_error,
+    track,
+)
 from .regressor import ARM_PARAM_NAMES, MECHANISMS, ModelStructure
+from .slotine_li import (
+    ControlStep,
+    SlotineLiController,
+    SlotineLiGains,
+    default_gains,
+    physical_bounds,
+    task_gains,
+)
+from .terms import CATALOG, OFFSET, Term, revolute_unit, term
 
 __all__ = [
     "ARM_PARAM_NAMES",
+    "CATALOG",
     "FRICTION_NAMES",
     "FRICTION_NAMES_DIRECTIONAL",
     "MECHANISMS",
+    "OFFSET",
     "PERIODIC_NAMES",
     "PERIODIC_NAMES_DIRECTIONAL",
+    "ControlStep",
+    "FilterSettings",
+    "IdentificationResult",
+    "IdentificationStream",
     "ModelStructure",
+    "RegressionData",
+    "RegressorSpec",
+    "RunIdentification",
+    "SlotineLiController",
+    "SlotineLiGains",
+    "Term",
+    "TrajectoryResult",
+    "WindowedResult",
     "column_mean_square",
+    "default_gains",
     "excitation",
     "excitation_from_information",
     "friction_columns",
+    "identify",
+    "identify_run",
+    "identify_windows",
     "information_matrix",
     "periodic_columns",
+    "physical_bounds",
     "record_reference",
+    "regression_data",
+    "relative_force_error",
+    "revolute_unit",
     "smooth_sign",
+    "task_gains",
+    "term",
+    "track",
     "unique_information",
 ]

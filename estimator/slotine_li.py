@@ -470,8 +470,9 @@ class SlotineLiController:
         leaving = (new < lower[rows, None]) | (new > upper[rows, None])
         if not leaving.any():  # the usual case: one vectorized test per period
             return
-        for k in np.flatnonzero(leaving.any(axis=1)):
-            i = rows[k]
+        # every bounded row in a fixed order (a projection can push another row out),
+        # so that a run's result does not depend on the other runs of the batch
+        for i in rows:
             target = np.clip(theta[i] + step[i], lower[i], upper[i])
             # the part of step_i that would leave the box; what stays reaches the bound
             excess = theta[i] + step[i] - target
