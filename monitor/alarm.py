@@ -1,0 +1,233 @@
+"""Alarms: what changed, where, how much, since when, why; and their lifecycle.
+
+An alarm is keyed by (axis, parameter, direction of change). Its lifecycle:
+
+* ``open``: raised by a CUSUM detection;
+* ``acknowledged``: a user has seen it (:meth:`monitor.Monitor.acknowledge`); it is
+  still updated;
+* ``cleared``: the parameter is back within bounds (a CUSUM for the return to the
+  baseline, with the detector's drift and threshold, crossed; see
+  :mod:`monitor.monitor`). A later detection of the same fault opens a new alarm.
+
+While an alarm is open or acknowledged, a repeated detection of the same fault
+updates it (``n_detections``, ``last_detection`` and, while the evidence grows, the
+classification and the values) instead of raising a new one.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from enum import StrEnum
+from types import MappingProxyType
+
+from .classify import FaultKind
+from .rul import RemainingLife
+
+
+class AlarmStatus(StrEnum):
+    """Lifecycle state of an alarm.
+
+    Examples
+    --------
+    >>> [str(s) for s in AlarmStatus]
+    ['open', 'acknowledged', 'cleared']
+    """
+
+    OPEN = "open"
+    ACKNOWLEDGED = "acknowledged"
+    CLEARED = "cleared"
+
+
+_INTERVALS = ("onset_interval", "value_before_interval", "value_after_interval",
+              "slope_interval")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Alarm:
+    """A detected change of one monitored parameter.
+
+    Times are in the time base of the estimates [s]; values in parameter units
+    (slopes per second); intervals are (low, high) at the monitor's confidence.
+
+    Attributes
+    ----------
+    id : str
+        ``<parameter>_<axis>-<up|down>-<n>``.
+    axis, parameter : str
+        Where (``parameter`` is ``periodic`` for the periodic amplitude).
+    direction : str
+        ``"up"`` or ``"down"``.
+    kind : FaultKind
+        BREAK or WEAR (:mod:`monitor.classify`).
+    status : AlarmStatus
+    onset, onset_interval : float, (float, float)
+        Change time of the chosen model and its likelihood interval.
+    onset_cusum : float
+        CUSUM change-point estimate (after the statistic's last zero).
+    detected_at, last_detection : float
+        First and latest detection time.
+    n_detections : int
+    value_before, value_before_interval : float, (float, float)
+    value_after, value_after_interval : float, (float, float)
+        After the step, or the ramp's value at the last assessment.
+    magnitude : float
+        value_after - value_before.
+    relative_change : float or None
+        (value_after - baseline) / abs(baseline); None for a zero baseline.
+    slope, slope_interval : float or None
+        Ramp slope [unit/s] for wear; None for a break.
+    baseline : float
+        Reference mean.
+    excitation : float
+        Mean excitation of the samples after the onset.
+    part, causes : str, tuple of str
+        Determination (:mod:`monitor.determination`).
+    asymmetric : bool
+        Only this direction of travel changed (``_pos`` / ``_neg`` models).
+    remaining_life : RemainingLife or None
+        For wear.
+    log_likelihood_ratio : float
+        log(L_step / L_ramp) of the assessment.
+    distinguishable : bool
+        Step and ramp told apart at the confidence level.
+    assessed : bool
+        False if the window was too short to fit (kind then defaults to break
+        until the next detection).
+    trend_level, trend_slope, trend_slope_std : float
+        Kalman trend at the latest detection.
+    settings : mapping
+        Detector settings (CUSUM design, excitation threshold, ...).
+    acknowledged_at, cleared_at : float or None
+
+    Examples
+    --------
+    >>> from monitor.alarm import _example_alarm
+    >>> a = _example_alarm()
+    >>> d = a.to_dict()
+    >>> d["axis"], d["parameter"], d["kind"], d["onset"], d["part"]
+    ('x', 'coulomb', 'break', 8.0, 'bearing')
+    >>> Alarm.from_dict(d) == a
+    True
+    """
+
+    id: str
+    axis: str
+    parameter: str
+    direction: str
+    kind: FaultKind
+    status: AlarmStatus
+    onset: float
+    onset_interval: tuple[float, float]
+    onset_cusum: float
+    detected_at: float
+    last_detection: float
+    n_detections: int
+    value_before: float
+    value_before_interval: tuple[float, float]
+    value_after: float
+    value_after_interval: tuple[float, float]
+    magnitude: float
+    relative_change: float | None
+    slope: float | None
+    slope_interval: tuple[float, float] | None
+    baseline: float
+    excitation: float
+    part: str
+    causes: tuple[str, ...]
+    asymmetric: bool
+    remaining_life: RemainingLife | None
+    log_likelihood_ratio: float
+    distinguishable: bool
+    assessed: bool
+    trend_level: float
+    trend_slope: float
+    trend_slope_std: float
+    settings: Mapping[str, object]
+    acknowledged_at: float | None = None
+    cleared_at: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.direction not in ("up", "down"):
+            msg = f"direction must be 'up' or 'down', got {self.direction!r}"
+            raise ValueError(msg)
+        object.__setattr__(self, "kind", FaultKind(self.kind))
+        object.__setattr__(self, "status", AlarmStatus(self.status))
+        object.__setattr__(self, "settings", MappingProxyType(dict(self.settings)))
+
+    @property
+    def key(self) -> tuple[str, str, str]:
+        """(axis, parameter, direction): the identity of the fault."""
+        return (self.axis, self.parameter, self.direction)
+
+    @property
+    def active(self) -> bool:
+        """Open or acknowledged (not cleared)."""
+        return self.status is not AlarmStatus.CLEARED
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready dict: keys axis, parameter, kind, onset, magnitude, part, ... .
+
+        Non-finite floats become None; :meth:`from_dict` restores the alarm exactly.
+        """
+        out: dict[str, object] = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name in ("kind", "status"):
+                value = str(value)
+            elif f.name in _INTERVALS:
+                value = None if value is None else [_json_float(x) for x in value]
+            elif f.name == "causes":
+                value = list(value)
+            elif f.name == "remaining_life":
+                value = None if value is None else value.to_dict()
+            elif f.name == "settings":
+                value = dict(value)
+            elif isinstance(value, float):
+                value = _json_float(value)
+            out[f.name] = value
+        return out
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, object]) -> Alarm:
+        """Inverse of :meth:`to_dict`."""
+        kwargs: dict[str, object] = {}
+        for f in fields(cls):
+            value = d[f.name] if f.name in d else None
+            if f.name in _INTERVALS:
+                value = None if value is None else tuple(
+                    math.nan if x is None else float(x) for x in value)
+            elif f.name == "causes":
+                value = tuple(value)
+            elif f.name == "remaining_life":
+                value = None if value is None else RemainingLife.from_dict(value)
+            kwargs[f.name] = value
+        return cls(**kwargs)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Alarm):
+            return NotImplemented
+        return self.to_dict() == other.to_dict()
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+def _json_float(x: float) -> float | None:
+    return float(x) if x is not None and math.isfinite(x) else None
+
+
+def _example_alarm() -> Alarm:
+    """A small hand-made alarm for doctests."""
+    return Alarm(
+        id="coulomb_x-up-1", axis="x", parameter="coulomb", direction="up",
+        kind=FaultKind.BREAK, status=AlarmStatus.OPEN, onset=8.0,
+        onset_interval=(7.9, 8.1), onset_cusum=8.2, detected_at=9.0, last_detection=9.0,
+        n_detections=1, value_before=5.0, value_before_interval=(4.9, 5.1),
+        value_after=6.0, value_after_interval=(5.9, 6.1), magnitude=1.0,
+        relative_change=0.2, slope=None, slope_interval=None, baseline=5.0,
+        excitation=0.8, part="bearing", causes=("damaged bearing",), asymmetric=False,
+        remaining_life=None, log_likelihood_ratio=12.0, distinguishable=True,
+        assessed=True, trend_level=5.9, trend_slope=0.1, trend_slope_std=0.05,
+        settings={"drift": 0.5},
+    )
