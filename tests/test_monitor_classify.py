@@ -1,0 +1,144 @@
+"""Break versus wear: the step/ramp likelihood ratio, its intervals, the separability."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from monitor.classify import (
+    FaultKind,
+    classify,
+    fit_change,
+    ramp_separable,
+    separability,
+)
+from monitor.reference import Reference, fit_reference
+
+PERIOD = 0.1
+WHITE = Reference(mean=0.0, coefficients=((),), innovation_var=(1.0,), n_samples=10**6,
+                  phi_sum_se=0.0)
+
+
+@pytest.fixture(scope="module")
+def coulomb_references():
+    """Baselines of 10 Hz coulomb estimates (5 N, 3 % noise) per correlation time [s]."""
+    from conftest import estimate_series
+
+    rng = np.random.default_rng(7)
+    t = np.arange(0.0, 600.0, PERIOD)
+    return {tau: fit_reference(estimate_series(rng, t, np.full(t.size, 5.0), tau_noise=tau,
+                                               tau_response=tau), max_order=5)
+            for tau in (0.3, 0.5, 1.0)}
+
+
+@pytest.mark.parametrize("size", [0.1, 0.2, 0.4])
+@pytest.mark.parametrize("tau", [0.3, 1.0])
+def test_steps_of_several_sizes_are_breaks(coulomb_references, make_estimates, size, tau):
+    t = np.arange(0.0, 50.0, PERIOD)
+    for seed in range(5):
+        rng = np.random.default_rng(seed)
+        truth = 5.0 * (1.0 + size * (t >= 35.0))
+        x = make_estimates(rng, t, truth, tau_noise=tau, tau_response=tau)
+        fit = fit_change(t, x, coulomb_references[tau])
+        assert fit.kind is FaultKind.BREAK
+        # onset error measured up to 0.95 s (size 0.1), 0.45 s (0.2), 0.25 s (0.4)
+        assert abs(fit.onset - 35.0) <= 0.1 / size
+        # the jump within 4 standard deviations
+        jump = fit.value_after - fit.value_before
+        assert abs(jump - 5.0 * size) <= 4 * np.hypot(fit.value_after_std, fit.value_before_std)
+
+
+@pytest.mark.parametrize("rate", [0.04, 0.1, 0.3])  # [N/s]: 0.8-6 % of 5 N per second
+def test_sustained_ramps_of_several_rates_are_wear(coulomb_references, make_estimates, rate):
+    # sustained separability over the 30 s ramp: 69, 430, 3900 (all >> 3.84)
+    t = np.arange(0.0, 60.0, PERIOD)
+    for seed in range(5):
+        rng = np.random.default_rng(seed)
+        truth = 5.0 + rate * np.maximum(t - 30.0, 0.0)
+        x = make_estimates(rng, t, truth)
+        fit = fit_change(t, x, coulomb_references[0.5])
+        assert fit.kind is FaultKind.WEAR
+        assert abs(fit.slope - rate) <= 4 * fit.slope_std
+        # onset error measured up to 5.7 s (0.04 N/s), 1.4 s (0.1), 0.5 s (0.3)
+        assert abs(fit.onset - 30.0) <= 0.3 / rate
+
+
+def test_intervals_cover_the_truth_at_their_level(make_estimates):
+    rng = np.random.default_rng(11)
+    t = np.arange(0.0, 40.0, PERIOD)
+    base = fit_reference(make_estimates(rng, np.arange(0.0, 600.0, PERIOD),
+                                        np.full(6000, 5.0)))
+    hits = 0
+    for _ in range(60):
+        x = make_estimates(rng, t, 5.0 + 0.5 * (t >= 25.0))
+        fit = fit_change(t, x, base, confidence=0.95)
+        hits += abs(fit.value_after - 5.5) <= 1.96 * fit.value_after_std
+    assert hits >= 51  # 95 % of 60 is 57; measured 57
+
+
+def test_sustained_separability_predicts_the_statistic():
+    # E[-Lambda] for a sustained ramp: measured 0.8 S (D = 20 s) and 0.7 S (D = 10 s)
+    for duration, delta in ((10.0, 4.0), (20.0, 4.0)):
+        t = np.arange(0.0, 20.0 + duration, PERIOD)
+        s = separability(delta, duration, long_run_std=1.0, sample_period=PERIOD,
+                         sustained=True)
+        stats = []
+        for seed in range(60):
+            noise = np.random.default_rng(seed).normal(size=t.size)
+            x = delta * np.maximum(t - 20.0, 0.0) / duration + noise
+            stats.append(-2.0 * fit_change(t, x, WHITE).log_likelihood_ratio)
+        assert 0.5 * s <= np.mean(stats) <= 1.1 * s
+        assert np.mean(np.array(stats) > 0) >= 0.98
+
+
+def test_a_ramp_below_the_separability_threshold_counts_as_either():
+    assert not ramp_separable(0.5, 0.5, long_run_std=1.0, sample_period=PERIOD)
+    assert ramp_separable(4.0, 10.0, long_run_std=1.0, sample_period=PERIOD, sustained=True)
+    # a finished fast ramp is a step to the classifier (allowed: S = 0.6 < 3.84)
+    t = np.arange(0.0, 40.0, PERIOD)
+    x = 2.0 * np.clip((t - 20.0) / 0.3, 0.0, 1.0) + np.random.default_rng(0).normal(size=t.size)
+    assert fit_change(t, x, WHITE).kind is FaultKind.BREAK
+
+
+def test_classify_outcomes():
+    rng = np.random.default_rng(3)
+    t = np.arange(0.0, 30.0, PERIOD)
+    noise = rng.normal(size=t.size)
+    assert classify(t, noise, WHITE) is FaultKind.NONE
+    assert classify(t, noise + 3.0 * (t > 20.0), WHITE) is FaultKind.BREAK
+    assert classify(t, noise + 0.5 * np.maximum(t - 15.0, 0.0), WHITE) is FaultKind.WEAR
+    low = np.full(t.size, 0.01)
+    assert classify(t, noise, WHITE, excitation=low) is FaultKind.INSUFFICIENT_EXCITATION
+
+
+def test_weights_scale_the_information():
+    t = np.arange(0.0, 30.0, PERIOD)
+    x = np.random.default_rng(4).normal(size=t.size) + 2.0 * (t >= 15.0)
+    plain = fit_change(t, x, WHITE)
+    noisy = fit_change(t, x, WHITE, weights=np.full(t.size, 4.0))
+    np.testing.assert_allclose(noisy.value_after_std, 2.0 * plain.value_after_std, rtol=0.05)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"t": np.arange(4.0), "x": np.zeros(4)}, "6 samples"),
+        ({"confidence": 1.0}, "confidence"),
+        ({"x": np.r_[np.zeros(9), np.nan]}, "finite"),
+    ],
+)
+def test_fit_change_refuses_bad_input(kwargs, match):
+    args = {"t": np.arange(10.0), "x": np.zeros(10), **kwargs}
+    with pytest.raises(ValueError, match=match):
+        fit_change(args.pop("t"), args.pop("x"), WHITE, **args)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [({"duration": -1.0}, "duration"), ({"long_run_std": 0.0}, "long_run_std"),
+     ({"sample_period": 0.0}, "sample_period")],
+)
+def test_separability_refuses_bad_input(kwargs, match):
+    args = {"duration": 1.0, "long_run_std": 1.0, "sample_period": 0.1, **kwargs}
+    with pytest.raises(ValueError, match=match):
+        separability(1.0, args.pop("duration"), **args)
