@@ -145,16 +145,17 @@ class Baseline:
         msg = f"key must be a calibrated channel {self.keys}, got {key!r}"
         raise ValueError(msg)
 
-    def separability(self, key: str, delta: float, duration: float) -> float:
-        """Step-vs-ramp separability of a ramp on channel `key` (:func:`separability`).
+    def separability(self, key: str, delta: float, duration: float, *,
+                     sustained: bool = False) -> float:
+        """Step-vs-ramp separability of a ramp on channel `key`.
 
-        Delta^2 (T_r / T_s) / (12 sigma_lr^2) with this channel's long-run std and
-        the nominal sample period; below chi2_{1, 1-alpha} a ramp of total rise
-        `delta` [parameter unit] over `duration` [s] counts as either kind.
+        :func:`monitor.classify.separability` with this channel's long-run std and the
+        nominal sample period; below chi2_{1, 1-alpha} a ramp of rise `delta`
+        [parameter unit] over `duration` [s] counts as either kind.
         """
         cb = self.channel(key)
         return separability(delta, duration, long_run_std=cb.reference.long_run_std,
-                            sample_period=self.sample_period)
+                            sample_period=self.sample_period, sustained=sustained)
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready dict."""

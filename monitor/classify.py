@@ -26,15 +26,20 @@ with equal priors), is
 
     kind = break  if Lambda > 0,   wear  otherwise.
 
-The two are told apart at level alpha when |Lambda| >= chi2_{1, 1-alpha}; a ramp so
-fast that this fails is a step for all the data can tell. For a ramp of total rise
-Delta over a duration T_r the expected Lambda is the separability (the step's misfit
-inside the ramp has mean square Delta^2 / 12)
+The two are told apart at level alpha when |Lambda| >= chi2_{1, 1-alpha}. How far
+apart they are expected to be is the separability, the step's misfit to the ramp:
 
-    S = Delta^2 (T_r / T_s) / (12 sigma_lr^2)
+* a ramp of total rise Delta over a duration T_r followed by a plateau (the issue's
+  definition): the best step sits at the ramp's middle and leaves a mean square
+  Delta^2 / 12 inside the ramp, S = Delta^2 (T_r / T_s) / (12 sigma_lr^2);
+* a sustained ramp still rising at the end of the window (wear, seed section 2.2),
+  observed for a duration D with rise Delta = beta D: the best step sits at a third
+  of D (it minimizes u^3/3 + (1-u)^3/12) and leaves S = Delta^2 (D / T_s) / (27 sigma_lr^2);
 
 with sigma_lr the long-run std per sample and T_s the sample period
-(:func:`separability`); a ramp with S below chi2_{1, 1-alpha} counts as either.
+(:func:`separability`). A ramp with S below chi2_{1, 1-alpha} counts as either kind.
+The ramp model is the sustained one: a ramp that stopped long before the window's
+end is, to this test, a step followed by a plateau, and is classified break.
 
 :func:`classify` adds the two other outcomes: insufficient_excitation when the window's
 mean excitation is below the threshold, and none when neither change model beats the
@@ -325,34 +330,42 @@ def classify(
 
 
 def separability(delta: float, duration: float, *, long_run_std: float,
-                 sample_period: float) -> float:
-    """Expected step-vs-ramp log-likelihood statistic of a ramp: Delta^2 (T_r/T_s) / (12 sigma^2).
+                 sample_period: float, sustained: bool = False) -> float:
+    """Expected step-vs-ramp statistic of a ramp (module docstring).
+
+    S = Delta^2 (T_r / T_s) / (12 sigma^2) for a finished ramp of duration T_r, or
+    Delta^2 (D / T_s) / (27 sigma^2) for a sustained ramp observed for D.
 
     Parameters
     ----------
     delta : float
-        Total rise of the ramp [parameter unit].
+        Rise of the ramp [parameter unit] (over T_r, or up to the assessment).
     duration : float
-        Ramp duration T_r [s] (for a ramp still running at detection: its age then).
+        T_r, or D for a sustained ramp (its age at the assessment) [s].
     long_run_std : float
         sigma_lr of the estimates per sample [parameter unit].
     sample_period : float
         T_s [s].
+    sustained : bool
+        The ramp is still running at the end of the window.
 
     Examples
     --------
     >>> round(separability(1.0, 1.2, long_run_std=0.1, sample_period=0.1), 9)
+    100.0
+    >>> round(separability(1.0, 2.7, long_run_std=0.1, sample_period=0.1, sustained=True), 9)
     100.0
     """
     v.as_float(delta, "delta")
     v.non_negative(duration, "duration", "[s]")
     sigma = v.positive(long_run_std, "long_run_std", "[parameter unit]")
     period = v.positive(sample_period, "sample_period", "[s]")
-    return float(delta * delta * (duration / period) / (12.0 * sigma * sigma))
+    return float(delta * delta * (duration / period) / ((27.0 if sustained else 12.0)
+                                                        * sigma * sigma))
 
 
 def ramp_separable(delta: float, duration: float, *, long_run_std: float,
-                   sample_period: float, level: float = 0.05) -> bool:
+                   sample_period: float, level: float = 0.05, sustained: bool = False) -> bool:
     """Whether a ramp can be told from a step: separability >= chi2_{1, 1 - level}.
 
     Examples
@@ -363,5 +376,6 @@ def ramp_separable(delta: float, duration: float, *, long_run_std: float,
     False
     """
     level = v.open_unit(level, "level")
-    s = separability(delta, duration, long_run_std=long_run_std, sample_period=sample_period)
+    s = separability(delta, duration, long_run_std=long_run_std, sample_period=sample_period,
+                     sustained=sustained)
     return s >= float(chi2.ppf(1.0 - level, 1))

@@ -37,6 +37,7 @@ from scipy.optimize import minimize
 
 from . import _validate as v
 from ._types import FloatArray
+from .reference import _is_single
 
 #: Scale of the diffuse initial covariance.
 DIFFUSE = 1e4
@@ -121,9 +122,8 @@ def estimate_trend_noise(
     (0.01, True)
     """
     sample_period = v.positive(sample_period, "sample_period", "[s]")
-    segs = [np.asarray(segments, dtype=np.float64)] if np.ndim(segments) == 1 and not (
-        len(segments) and np.ndim(segments[0]) > 0) else [np.asarray(s, dtype=np.float64)
-                                                           for s in segments]
+    segs = [np.asarray(segments, dtype=np.float64)] if _is_single(segments) else [
+        np.asarray(s, dtype=np.float64) for s in segments]
     freqs: list[FloatArray] = []
     pgram: list[FloatArray] = []
     for x in segs:
