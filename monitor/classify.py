@@ -142,20 +142,24 @@ class ChangeFit:
         return cls(**{**d, "kind": FaultKind(d["kind"])})
 
 
-def _regress(cw: FloatArray, xw: FloatArray, yw: FloatArray) -> tuple[FloatArray, ...]:
-    """Two-column least squares [c, x_k] for every row k of xw; RSS and normal matrix."""
-    a00 = float(cw @ cw)
-    a01 = xw @ cw
-    a11 = np.einsum("kn,kn->k", xw, xw)
-    b0 = float(cw @ yw)
-    b1 = xw @ yw
+def _regress(a00: float, b0: float, yy: float, a01: FloatArray, a11: FloatArray,
+             b1: FloatArray) -> tuple[FloatArray, ...]:
+    """Two-column least squares [c, x_k] for every candidate k from the normal sums.
+
+    Returns RSS_k (inf where the columns are collinear) and the coefficients.
+    """
     det = a00 * a11 - a01 * a01
     ok = det > 1e-12 * a00 * np.maximum(a11, 1e-300)
     det = np.where(ok, det, 1.0)
     beta0 = (a11 * b0 - a01 * b1) / det
     beta1 = (a00 * b1 - a01 * b0) / det
-    rss = np.where(ok, float(yw @ yw) - (beta0 * b0 + beta1 * b1), np.inf)
-    return rss, beta0, beta1, a01, a11, a00
+    rss = np.where(ok, yy - (beta0 * b0 + beta1 * b1), np.inf)
+    return rss, beta0, beta1
+
+
+def _suffix(x: FloatArray) -> FloatArray:
+    """s_k = sum_{i >= k} x_i."""
+    return np.cumsum(x[::-1])[::-1]
 
 
 def fit_change(
@@ -208,9 +212,6 @@ def fit_change(
     confidence = v.open_unit(confidence, "confidence")
     w = None if weights is None else v.as_array(weights, "weights", ndim=1)
     ks = np.arange(2, n - 1)
-    idx = np.arange(n)
-    steps = (idx[None, :] >= ks[:, None]).astype(np.float64)
-    ramps = np.maximum(t[None, :] - t[ks][:, None], 0.0)
     yw = whiten(reference, x, weights=w, starts=starts)
     # D_i = (1 - sum_j phi_{m_i,j}) / sqrt(v_{m_i} w_i): gain from theta to W x
     orders = predictor_orders(reference.order, n, starts)
@@ -218,11 +219,27 @@ def fit_change(
     cw = gains[orders] / np.asarray(reference.innovation_std)[orders]
     if w is not None:
         cw = cw / np.sqrt(w)
-    sw = steps * cw
-    rw = ramps * cw
-    rss_s, b0_s, b1_s, a01_s, a11_s, a00 = _regress(cw, sw, yw)
-    rss_r, b0_r, b1_r, a01_r, a11_r, _ = _regress(cw, rw, yw)
-    rss0 = float(yw @ yw) - float(cw @ yw) ** 2 / a00
+    # Normal sums of every candidate from suffix sums (O(n), not O(n^2)): with
+    # step column D_i 1[i >= k] and ramp column D_i (t_i - t_k)^+, and times taken
+    # from the window's end so that the ramp sums stay well conditioned,
+    #   step: a01 = a11 = S0_k, b1 = Y0_k
+    #   ramp: a01 = S1_k - t_k S0_k, a11 = S2_k - 2 t_k S1_k + t_k^2 S0_k, b1 = Y1_k - t_k Y0_k
+    # with S_j = sum_{i >= k} t_i^j D_i^2 and Y_j = sum_{i >= k} t_i^j D_i (W x)_i.
+    tt = t - t[-1]
+    d2 = cw * cw
+    dy = cw * yw
+    s0, s1, s2 = _suffix(d2)[ks], _suffix(tt * d2)[ks], _suffix(tt * tt * d2)[ks]
+    y0, y1 = _suffix(dy)[ks], _suffix(tt * dy)[ks]
+    tk = tt[ks]
+    a00 = float(np.sum(d2))
+    b0 = float(np.sum(dy))
+    yy = float(yw @ yw)
+    a01_s, a11_s = s0, s0
+    rss_s, b0_s, b1_s = _regress(a00, b0, yy, a01_s, a11_s, y0)
+    a01_r = s1 - tk * s0
+    a11_r = np.maximum(s2 - 2.0 * tk * s1 + tk * tk * s0, 0.0)
+    rss_r, b0_r, b1_r = _regress(a00, b0, yy, a01_r, a11_r, y1 - tk * y0)
+    rss0 = yy - b0 * b0 / a00
     js = int(np.argmin(rss_s))
     jr = int(np.argmin(rss_r))
     lam = float(rss_r[jr] - rss_s[js])
