@@ -18,7 +18,7 @@ from ._types import FloatArray
 from .alarm import Alarm, AlarmStatus
 from .baseline import ChannelBaseline
 from .channels import Channel
-from .classify import MIN_WINDOW, ChangeFit, FaultKind, fit_change
+from .classify import MIN_WINDOW, ChangeFit, FaultKind, fit_change, fit_line
 from .determination import CauseTable, determine
 from .rul import remaining_useful_life
 from .settings import MonitorSettings
@@ -159,10 +159,33 @@ class AlarmBook:
             update.update(fields)
             info["onset_n"] = onset_fit_n
             info["n_post"] = n_now - onset_fit_n + 1
+        elif alarm.kind is FaultKind.WEAR and not enough_before and window.n.size >= 3:
+            # the onset has left the window: keep kind and onset, follow the ramp
+            update.update(self._wear_refresh(channel, baseline, window, direction))
         alarm = replace(alarm, **update)
         self.alarms[idx] = alarm
         changed.append(alarm)
         return changed
+
+    def _wear_refresh(self, channel: Channel, baseline: ChannelBaseline, window: Window,
+                      direction: int) -> dict[str, object]:
+        """Slope, current value and remaining life of an old wear alarm (line fit)."""
+        z = self._z
+        level, level_std, slope, slope_std = fit_line(
+            window.t, window.x, baseline.reference, weights=window.w, starts=window.start)
+        mean = baseline.reference.mean
+        limit = self.settings.limit_for(channel, mean, direction,
+                                        baseline.design.min_change_used)
+        return {
+            "value_after": level,
+            "value_after_interval": (level - z * level_std, level + z * level_std),
+            "slope": slope,
+            "slope_interval": (slope - z * slope_std, slope + z * slope_std),
+            "relative_change": (level - mean) / abs(mean) if mean != 0 else None,
+            "remaining_life": remaining_useful_life(level, slope, slope_std, limit,
+                                                    confidence=self.settings.confidence,
+                                                    direction=direction),
+        }
 
     def clear(self, channel: Channel, direction: int, t: float) -> Alarm | None:
         """The parameter is back within bounds: clear the active alarm."""

@@ -296,6 +296,52 @@ def fit_change(
     )
 
 
+def fit_line(
+    t: FloatArray,
+    x: FloatArray,
+    reference: Reference,
+    *,
+    weights: FloatArray | None = None,
+    starts: FloatArray | None = None,
+) -> tuple[float, float, float, float]:
+    """GLS straight line theta(t) = a + beta (t - t_end) through a window.
+
+    The same whitened model as :func:`fit_change`, for a ramp whose onset is older
+    than the window. Returns (level at the last sample, its std, slope [unit/s], its
+    std), the stds with sigma^2 = max(1, RSS / (n - 2)).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> ref = Reference(mean=1.0, coefficients=((),), innovation_var=(0.01,),
+    ...                 n_samples=1000, phi_sum_se=0.0)
+    >>> t = np.arange(50) * 0.1
+    >>> level, _, slope, _ = fit_line(t, 2.0 + 0.3 * t, ref)
+    >>> round(level, 6), round(slope, 6)
+    (3.47, 0.3)
+    """
+    t = v.as_array(t, "t", ndim=1)
+    x = v.as_array(x, "x", ndim=1)
+    n = t.size
+    if x.shape != t.shape or n < 3:
+        msg = f"x must have the shape of t with >= 3 samples, got {x.shape}, {t.shape}"
+        raise ValueError(msg)
+    w = None if weights is None else v.as_array(weights, "weights", ndim=1)
+    yw = whiten(reference, x, weights=w, starts=starts)
+    orders = predictor_orders(reference.order, n, starts)
+    gains = np.array([1.0 - sum(row) for row in reference.coefficients])
+    cw = gains[orders] / np.asarray(reference.innovation_std)[orders]
+    if w is not None:
+        cw = cw / np.sqrt(w)
+    tt = t - t[-1]
+    xw = np.stack([cw, cw * tt], axis=1)
+    coef, *_ = np.linalg.lstsq(xw, yw, rcond=None)
+    rss = float(np.sum((yw - xw @ coef) ** 2))
+    cov = max(1.0, rss / max(n - 2, 1)) * np.linalg.solve(xw.T @ xw, np.eye(2))
+    return (reference.mean + float(coef[0]), math.sqrt(max(cov[0, 0], 0.0)), float(coef[1]),
+            math.sqrt(max(cov[1, 1], 0.0)))
+
+
 def classify(
     t: FloatArray,
     x: FloatArray,

@@ -269,6 +269,12 @@ class Monitor:
             if extra:
                 msg = f"baseline has channels {extra} that these labels do not monitor"
                 raise ValueError(msg)
+            period = self.settings.sample_period
+            if period is not None and not 0.5 * period <= baseline.sample_period <= 1.5 * period:
+                msg = (f"baseline was fitted to samples every {baseline.sample_period:.6g} [s], "
+                       f"but settings.sample_period bins them every {period!r} [s]; fit the "
+                       "baseline with the monitor's settings")
+                raise ValueError(msg)
         self.causes = CauseTable.default() if causes is None else causes
         self._given_baseline = baseline
         self._first, self._second = channel_sources(self.channels)

@@ -37,7 +37,7 @@ from .classify import FaultKind
 from .cusum import Cusum, CusumState, _cusum_kernel
 from .determination import CauseTable
 from .health import Health, ParameterHealth
-from .monitor import _events, _health
+from .monitor import Monitor, _events, _health
 from .reference import whiten
 from .settings import MonitorSettings
 from .trend import TrendResult, TrendState, _filter_trend_batch, smooth_trend
@@ -272,6 +272,8 @@ def replay_monitor(
     if not channels:
         msg = f"labels contain no monitored parameter {settings.parameters}, got {list(labels)}"
         raise ValueError(msg)
+    if baseline is not None:  # the same checks as the streaming monitor
+        Monitor(labels, settings=settings, baseline=baseline, axes=axes)
     t, theta, excitation, variance = check_inputs(t, theta, excitation, variance, len(labels))
     check_times(t)
     causes = CauseTable.default() if causes is None else causes

@@ -95,6 +95,19 @@ def test_ramp_is_detected_and_classified_wear(xy_labels, xy_nominal, xy_baseline
         assert res.health.axis(axis).status is HealthStatus.WEAR
 
 
+def test_an_old_wear_alarm_keeps_its_remaining_life_current(xy_labels, xy_nominal,
+                                                            xy_baseline, make_estimates):
+    t = np.arange(0.0, 130.0, DT)  # the onset leaves the 60 s window after 90 s
+    x = make_estimates(np.random.default_rng(0), t, _truth(xy_nominal, t, [1], "ramp", 0.004))
+    alarm = replay_monitor(t, x, xy_labels, baseline=xy_baseline).alarms[0]
+    assert alarm.kind is FaultKind.WEAR and alarm.last_detection > 125.0
+    np.testing.assert_allclose(alarm.slope, 0.02, rtol=0.1)  # 0.4 %/s of 5 N
+    # limit 7.5 N (50 % up) is reached at 155 s; measured RUL 26.3 s against 25.1 s
+    true_life = 155.0 - alarm.last_detection
+    life = alarm.remaining_life
+    assert 0.8 * true_life <= life.value <= 1.3 * true_life and life.low < life.value < life.high
+
+
 def test_determination_names_part_and_causes(xy_labels, xy_nominal, xy_baseline,
                                              make_estimates):
     t = np.arange(0.0, 50.0, DT)
@@ -218,6 +231,11 @@ def test_monitor_refuses_bad_construction(xy_labels, xy_baseline):
         Monitor(["coulomb_x"], baseline=xy_baseline)
     with pytest.raises(ValueError, match="theta_hat must have shape"):
         Monitor(xy_labels, baseline=xy_baseline).update(0.0, np.ones(3))
+    with pytest.raises(ValueError, match="sample_period"):  # fitted to 0.1 s bins
+        Monitor(xy_labels, baseline=xy_baseline, settings=MonitorSettings(sample_period=1.0))
+    with pytest.raises(ValueError, match="sample_period"):
+        replay_monitor(np.zeros(1), np.ones((1, 12)), xy_labels, baseline=xy_baseline,
+                       settings=MonitorSettings(sample_period=1.0))
 
 
 @pytest.mark.parametrize(
