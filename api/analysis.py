@@ -1643,13 +1643,18 @@ def _alarm_in_own_time(d: dict[str, object], table: EstimateTable,
     out = dict(d)
     onset = d.get("onset")
     k = _run_at(float(onset), table, runs, offsets) if onset is not None else 0
+    if onset is not None and k + 1 < len(runs) and float(onset) > runs[k].t_last + offsets[k]:
+        # between two runs (the step's change time is the midpoint between the last
+        # sample before and the first after): the change is first seen in the next run
+        out["onset_between_runs"] = [runs[k].source.path, runs[k + 1].source.path]
+        k += 1
     out["run"] = runs[k].source.path
     out["run_index"] = k
     out["onset_history"] = onset
     for key in _TIME_KEYS:
         value = d.get(key)
         if value is not None:
-            j = _run_at(float(value), table, runs, offsets)
+            j = k if key == "onset" else _run_at(float(value), table, runs, offsets)
             out[key] = float(value) - float(offsets[j])
             if key != "onset":
                 out[key + "_run"] = runs[j].source.path

@@ -1,0 +1,206 @@
+"""The ``torquewatch analyze`` subcommand: batch analysis of recordings (api.analysis).
+
+``add_parser(subparsers)`` registers the subcommand on the main parser of
+:mod:`api.cli`; :func:`main` runs it alone (for tests and scripts). The numbers come
+from :func:`api.analysis.analyze`; this module only parses, shows progress (tqdm on
+stderr) and formats the terminal summary or the ``--json`` document.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+DEFAULT_OUT = "torquewatch-out/analyze"
+
+_ORDERING = {
+    "unix_start_time": "by their UNIX start time",
+    "date_column": "by their 'date' column",
+    "run_column": "by their 'run' column",
+    "file_name": "by file name",
+}
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Register ``analyze`` on `subparsers` (the main parser's ``add_subparsers()``)."""
+    p = subparsers.add_parser(
+        "analyze",
+        help="identify recordings, monitor the history, report health, alarms and trends",
+        description=(
+            "Identify the model of every recording (and of windows within long ones), "
+            "monitor the estimates across the history (runs ordered by time), and report "
+            "per axis the health, the alarms with their determination and the trends."
+        ),
+    )
+    p.add_argument(
+        "paths", nargs="+", metavar="PATH",
+        help="recordings (.csv, .parquet, EMPS or KUKA .mat, Schunk folders) or folders of them",
+    )
+    p.add_argument("--machine-config", metavar="MODEL.toml",
+                   help="the axes' model and monitor settings (default: built-in defaults)")
+    p.add_argument("--out", default=DEFAULT_OUT,
+                   help=f"report folder (default {DEFAULT_OUT})")
+    p.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
+    p.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
+    p.add_argument("--workers", type=int, default=None,
+                   help="local worker processes (default: usable cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="identify the runs on a Dask distributed cluster (tcp://host:8786)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_analyze)
+    return p
+
+
+def cmd_analyze(args: argparse.Namespace) -> int:
+    """Run the analysis for parsed arguments; returns the exit code."""
+    from tqdm import tqdm
+
+    from .analysis import analyze
+
+    started = time.perf_counter()
+    show = not args.json and not args.quiet
+    # disable=None: no bar when stderr is not a terminal (logs, pipes, captured output)
+    bar = tqdm(total=1, desc="analyze", unit="run", disable=None if show else True,
+               file=sys.stderr,
+               leave=False,
+               bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.0f} runs "
+                          "[{elapsed}<{remaining}]")
+
+    def progress(done: float, total: float) -> None:
+        bar.total = total
+        bar.n = done
+        bar.refresh()
+
+    try:
+        report = analyze(
+            args.paths,
+            machine_config=args.machine_config,
+            scheduler=args.scheduler,
+            workers=args.workers,
+            out_dir=args.out,
+            plots=not args.no_plots,
+            progress=progress,
+        )
+    except ImportError as exc:  # the optional Dask dependency
+        print(f"torquewatch analyze: error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        bar.close()
+    if args.json:
+        print(json.dumps(report.to_json_dict(), indent=2, allow_nan=False))
+    else:
+        print(summary_text(report))
+        print(f"({time.perf_counter() - started:.1f} s)")
+    return 0
+
+
+def _num(x: object, unit: str = "", digits: int = 4) -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "n/a"
+    text = f"{float(x):.{digits}g}"
+    return f"{text} {unit}".rstrip()
+
+
+def _pct(x: object) -> str:
+    return "n/a" if x is None else f"{100.0 * float(x):+.1f} %"
+
+
+def _time(x: object) -> str:
+    return "n/a" if x is None else f"{float(x):.6g} s" if abs(float(x)) < 1e6 else f"{x:.1f} s"
+
+
+def _alarm_lines(a: Mapping[str, object], unit: str) -> list[str]:
+    lines = [
+        f"  ALARM {a['parameter']}: {str(a['kind']).upper()} ({a['direction']}), onset "
+        f"t = {_time(a['onset'])} in {Path(str(a['run'])).name}, "
+        f"{_num(a['value_before'], unit)} -> {_num(a['value_after'], unit)} "
+        f"({_pct(a.get('relative_change'))} from baseline), {a['status']}"
+    ]
+    if a.get("slope") is not None:
+        lines.append(f"        slope {_num(a['slope'], unit + ' per s' if unit else 'per s')}")
+    causes = ", ".join(str(c) for c in a.get("causes") or ())
+    lines.append(f"        part: {a['part']}" + (f"; likely causes: {causes}" if causes else ""))
+    life = a.get("remaining_life")
+    if isinstance(life, Mapping) and life.get("limit") is not None:
+        lo, hi = life.get("low"), life.get("high")
+        lines.append(
+            f"        remaining life to {_num(life['limit'], unit)}: {_num(life.get('value'), 's')}"
+            f" [{_num(lo, 's')}, {'inf' if hi is None else _num(hi, 's')}]"
+        )
+    return lines
+
+
+def summary_text(report: object) -> str:
+    """The readable terminal summary of an :class:`~api.analysis.AnalysisReport`."""
+    doc = report.to_json_dict()
+    hist = doc["history"]
+    base = hist["baseline"]
+    runs = doc["runs"]
+    axes = doc["model"]["axes"]
+    window = doc["settings"]["identification"]["window"]
+    lines = [
+        f"Analysed {hist['n_runs']} recording(s) of axes {', '.join(axes)}: "
+        f"{hist['n_estimates']} estimates (windows of {window:g} s), ordered "
+        f"{_ORDERING.get(hist['ordering'], hist['ordering'])}.",
+    ]
+    first, last = Path(base["runs"][0]).name, Path(base["run_end"]).name
+    span = first if first == last else f"{first} .. {last}"
+    lines.append(f"Baseline: the first {base['n_estimates']} estimates ({span}, until "
+                 f"t = {_time(base['t_end'])}).")
+    if base.get("uncalibrated"):
+        for key, why in base["uncalibrated"].items():
+            lines.append(f"  not calibrated: {key}: {why}")
+    lines.append("")
+    trends = doc["trends"]
+    for axis, health in doc["health"].items():
+        lines.append(f"axis {axis}: {str(health['status']).upper()}"
+                     + (f" ({health['reason']})" if health.get("reason") else ""))
+        for parameter, ph in health.get("parameters", {}).items():
+            tr = trends.get(axis, {}).get(parameter, {})
+            unit = tr.get("unit") or ""
+            lines.append(
+                f"  {parameter:12s} {ph['kind']:24s} level {_num(ph.get('level'), unit)}, "
+                f"baseline {_num(ph.get('baseline'), unit)} ({_pct(tr.get('relative_change'))})"
+            )
+        for a in doc["alarms"]:
+            if a["axis"] == axis:
+                unit = trends.get(axis, {}).get(a["parameter"], {}).get("unit") or ""
+                lines += _alarm_lines(a, unit)
+    if not doc["alarms"]:
+        lines.append("No alarms.")
+    lines.append("")
+    worst = max(runs, key=lambda r: r["relative_error"] or 0.0)
+    lines.append(f"Runs: {len(runs)}, relative force error of the batch fits up to "
+                 f"{100 * (worst['relative_error'] or 0.0):.2f} % ({Path(worst['source']).name})")
+    for w in doc["warnings"]:
+        lines.append(f"warning: {w}")
+    if doc["files"]:
+        folder = Path(doc["files"][0]).parent
+        lines.append(f"Report: {folder} (" + ", ".join(Path(f).name for f in doc["files"]) + ")")
+    return "\n".join(lines)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """A parser with only the ``analyze`` subcommand (``torquewatch analyze ...``)."""
+    parser = argparse.ArgumentParser(prog="torquewatch")
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_parser(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``analyze`` alone: exit code 0 ok, 2 bad input (one line on stderr)."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"torquewatch {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+__all__ = ["DEFAULT_OUT", "add_parser", "build_parser", "cmd_analyze", "main", "summary_text"]
