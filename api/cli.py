@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+
 def _json_default(value: object) -> object:
     if isinstance(value, np.generic):
         return value.item()
@@ -31,10 +32,12 @@ def print_json(doc: object) -> None:
     print(json.dumps(doc, indent=2, default=_json_default))
 
 
-def _progress_bar(desc: str, total: int, enabled: bool):  # noqa: ANN202
+def _progress_bar(desc: str, total: int, enabled: bool):
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=desc, unit="step", disable=not enabled, file=sys.stderr, leave=False)
+    return tqdm(
+        total=total, desc=desc, unit="step", disable=not enabled, file=sys.stderr, leave=False
+    )
 
 
 # -- demo ---------------------------------------------------------------------------------
@@ -44,7 +47,9 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     show = not args.json and not args.quiet
     if show:
-        print("Reproducing de Jager (1994), Figs. 2-4, on the simulated XY-table ...", file=sys.stderr)
+        print(
+            "Reproducing de Jager (1994), Figs. 2-4, on the simulated XY-table ...", file=sys.stderr
+        )
 
     def done(name: str) -> None:
         if show:
@@ -59,16 +64,20 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         "",
         "Fig. 2  circle tracking, start at 80 % of nominal parameters (y axis, last 25 %)",
         f"        RMS error without adaptation   {s2['rms_without'] * 1e3:10.4f} mm",
-        f"        RMS error with adaptation      {s2['rms_with'] * 1e3:10.4f} mm   (ratio {s2['ratio']:.1f})",
+        f"        RMS error with adaptation      {s2['rms_with'] * 1e3:10.4f} mm"
+        f"   (ratio {s2['ratio']:.1f})",
         "Fig. 3  estimates from zero on the realistic plant",
         f"        RMS error with adaptation      {s3['rms_with'] * 1e3:10.4f} mm",
         "        relative error at the end      "
         + ", ".join(f"{k} {v:+.1%}" for k, v in s3["param_error_final"].items()),
         "        friction curve error           "
         + ", ".join(f"{k} {v:.1%}" for k, v in s3["friction_curve_error"].items()),
-        f"Fig. 4  y Coulomb friction x{s4['factor']:g} at t = {s4['t_fault']:g} s (bearing failure)",
-        f"        true Coulomb before / after    {s4['coulomb_true_before']:.3f} / {s4['coulomb_true_after']:.3f} N",
-        f"        estimate before / after        {s4['coulomb_hat_before']:.3f} / {s4['coulomb_hat_after']:.3f} N",
+        f"Fig. 4  y Coulomb friction x{s4['factor']:g} at t = {s4['t_fault']:g} s"
+        " (bearing failure)",
+        "        true Coulomb before / after    "
+        f"{s4['coulomb_true_before']:.3f} / {s4['coulomb_true_after']:.3f} N",
+        "        estimate before / after        "
+        f"{s4['coulomb_hat_before']:.3f} / {s4['coulomb_hat_after']:.3f} N",
         f"        settles within 10 % after      {s4['settle_s']:.2f} s",
         f"        peak error after / before      {s4['error_peak_ratio']:.1f}",
     ]
@@ -112,8 +121,13 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if args.json:
         print_json(summary)
     else:
-        rms = ", ".join(f"{a} {v * 1e3:.4f} mm" for a, v in summary["rms_error_last_quarter"].items())
-        print(f"simulated {summary['duration']:g} s ({summary['n_samples']} samples); RMS error (last 25 %): {rms}")
+        rms = ", ".join(
+            f"{a} {v * 1e3:.4f} mm" for a, v in summary["rms_error_last_quarter"].items()
+        )
+        print(
+            f"simulated {summary['duration']:g} s ({summary['n_samples']} samples); "
+            f"RMS error (last 25 %): {rms}"
+        )
         if report.recording:
             print(f"recording: {report.recording}")
         if report.plot:
@@ -125,20 +139,25 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand."""
     parser = argparse.ArgumentParser(
         prog="torquewatch",
-        description="Fault and wear detection from adaptively estimated friction and disturbance parameters.",
+        description="Fault and wear detection from adaptively estimated friction and "
+        "disturbance parameters.",
     )
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("demo", help="reproduce the paper's Figs. 2-4 on the simulated XY-table")
     p.add_argument("--out", default="torquewatch-out/demo", help="folder for the PNG plots")
     p.add_argument("--no-plots", action="store_true", help="do not write plots")
-    p.add_argument("--json", action="store_true", help="print the figures as JSON (keys fig2, fig3, fig4)")
+    p.add_argument(
+        "--json", action="store_true", help="print the figures as JSON (keys fig2, fig3, fig4)"
+    )
     p.add_argument("--workers", type=int, default=None, help="processes (default: usable cores)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=_cmd_demo)
 
     p = sub.add_parser("simulate", help="simulate one scenario and write its recording")
-    p.add_argument("config", nargs="?", help="scenario TOML (default: the paper's XY-table on the circle)")
+    p.add_argument(
+        "config", nargs="?", help="scenario TOML (default: the paper's XY-table on the circle)"
+    )
     p.add_argument("--out", help="recording to write (.csv or .parquet)")
     p.add_argument("--plot", help="PNG of the tracking error")
     p.add_argument("--faults", help="TOML file with [[fault]] tables, added to the scenario's")

@@ -70,7 +70,12 @@ class PaperSetup:
         _, q, dq, ddq = task_states(self.trajectory, period, self.dt)
         y = structure.regressor(q, dq, dq, ddq)
         return task_gains(
-            structure, y, lam=self.lam, k_v=self.k_v, adaptation_rate=self.adaptation_rate, ridge=self.ridge
+            structure,
+            y,
+            lam=self.lam,
+            k_v=self.k_v,
+            adaptation_rate=self.adaptation_rate,
+            ridge=self.ridge,
         )
 
     def start(self) -> tuple[FloatArray, FloatArray]:
@@ -91,7 +96,9 @@ def _run(
     *, faults: tuple = (), seed: int = 0, label: str = "", progress: Progress | None = None,
 ) -> SimResult:  # fmt: skip
     q0, dq0 = setup.start()
-    sim = PlantSim(params, q0=q0, dq0=dq0, dt=setup.dt, n_substeps=setup.n_substeps, faults=faults, seed=seed)
+    sim = PlantSim(
+        params, q0=q0, dq0=dq0, dt=setup.dt, n_substeps=setup.n_substeps, faults=faults, seed=seed
+    )
     report = None if progress is None else (lambda k, n: progress(label, k, n))
     return simulate(sim, controller, setup.trajectory, duration, progress=report)
 
@@ -118,7 +125,9 @@ class ExperimentResult:
     labels: tuple[str, ...] = ()
 
 
-def fig2_tracking(setup: PaperSetup | None = None, *, duration: float = 20.0, progress: Progress | None = None) -> ExperimentResult:
+def fig2_tracking(
+    setup: PaperSetup | None = None, *, duration: float = 20.0, progress: Progress | None = None
+) -> ExperimentResult:
     """Fig. 2: y tracking error with and without adaptation from 80 % of nominal.
 
     Summary keys: ``rms_without``, ``rms_with`` (RMS y error [m] over the last 25 %
@@ -134,7 +143,9 @@ def fig2_tracking(setup: PaperSetup | None = None, *, duration: float = 20.0, pr
             structure, gains, dt=setup.dt, theta0=0.8 * theta_nom, adapt=adapt, bounds="physical"
         )
         label = "fig2 with adaptation" if adapt else "fig2 without adaptation"
-        runs[adapt] = _run(setup, setup.plant, ctl, duration, seed=setup.seed, label=label, progress=progress)
+        runs[adapt] = _run(
+            setup, setup.plant, ctl, duration, seed=setup.seed, label=label, progress=progress
+        )
     iy = structure.axis_names.index("y")
     e_without = runs[False].error()[0, :, iy]
     e_with = runs[True].error()[0, :, iy]
@@ -150,7 +161,9 @@ def fig2_tracking(setup: PaperSetup | None = None, *, duration: float = 20.0, pr
     return ExperimentResult(name="fig2", summary=summary, traces=traces)
 
 
-def fig3_convergence(setup: PaperSetup | None = None, *, duration: float = 30.0, progress: Progress | None = None) -> ExperimentResult:
+def fig3_convergence(
+    setup: PaperSetup | None = None, *, duration: float = 30.0, progress: Progress | None = None
+) -> ExperimentResult:
     """Fig. 3: estimates from zero on the realistic plant.
 
     Summary keys: ``param_error_final`` ({label: (theta_hat - theta_nom) / |theta_nom|}
@@ -165,15 +178,21 @@ def fig3_convergence(setup: PaperSetup | None = None, *, duration: float = 30.0,
     gains = setup.gains(structure)
     params = setup.realistic_plant
     theta_nom, residual = nominal_theta(params, structure, setup.trajectory)
-    ctl = SlotineLiController(structure, gains, dt=setup.dt, theta0=np.zeros(structure.n_params), bounds="physical")
-    res = _run(setup, params, ctl, duration, seed=setup.seed + 1, label="fig3 from zero", progress=progress)
+    ctl = SlotineLiController(
+        structure, gains, dt=setup.dt, theta0=np.zeros(structure.n_params), bounds="physical"
+    )
+    res = _run(
+        setup, params, ctl, duration, seed=setup.seed + 1, label="fig3 from zero", progress=progress
+    )
     final = _estimates(res)[-1]
     error = (final - theta_nom) / np.abs(theta_nom)
     iy = structure.axis_names.index("y")
     e_y = res.error()[0, :, iy]
     v_max = np.abs(res.dq_ref[0]).max(axis=0)
     summary = {
-        "param_error_final": {k: float(v) for k, v in zip(structure.param_labels, error, strict=True)},
+        "param_error_final": {
+            k: float(v) for k, v in zip(structure.param_labels, error, strict=True)
+        },
         "rms_with": _rms_tail(e_y),
         "friction_curve_error": friction_curve_error(params, structure, final, v_max),
         "projection_residual": residual,
@@ -182,7 +201,9 @@ def fig3_convergence(setup: PaperSetup | None = None, *, duration: float = 30.0,
         "duration": duration,
     }
     traces = {"t": res.t, "e_y": e_y, "theta_hat": _estimates(res), "theta_nominal": theta_nom}
-    return ExperimentResult(name="fig3", summary=summary, traces=traces, labels=structure.param_labels)
+    return ExperimentResult(
+        name="fig3", summary=summary, traces=traces, labels=structure.param_labels
+    )
 
 
 def fig4_failure(
@@ -209,7 +230,16 @@ def fig4_failure(
     theta_nom, _ = nominal_theta(params, structure, setup.trajectory)
     fault = AbruptFault(axis="y", parameter="coulomb", t_start=t_fault, factor=factor)
     ctl = SlotineLiController(structure, gains, dt=setup.dt, theta0=theta_nom, bounds="physical")
-    res = _run(setup, params, ctl, duration, faults=(fault,), seed=setup.seed + 2, label="fig4 failure", progress=progress)
+    res = _run(
+        setup,
+        params,
+        ctl,
+        duration,
+        faults=(fault,),
+        seed=setup.seed + 2,
+        label="fig4 failure",
+        progress=progress,
+    )
     t = res.t
     coulomb_hat = _estimates(res)[:, structure.index("coulomb", "y")]
     coulomb_true = res.true_values(0, "coulomb", "y")
@@ -231,5 +261,10 @@ def fig4_failure(
         "factor": factor,
         "duration": duration,
     }
-    traces = {"t": t, "e_y": res.error()[0, :, 1], "coulomb_hat": coulomb_hat, "coulomb_true": coulomb_true}
+    traces = {
+        "t": t,
+        "e_y": res.error()[0, :, 1],
+        "coulomb_hat": coulomb_hat,
+        "coulomb_true": coulomb_true,
+    }
     return ExperimentResult(name="fig4", summary=summary, traces=traces)

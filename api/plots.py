@@ -26,8 +26,16 @@ def plot_fig2(result: ExperimentResult, path: Path) -> Path:
     """Fig. 2: y tracking error with and without adaptation."""
     t, tr = result.traces["t"], result.traces
     fig, ax = plt.subplots(figsize=(8, 3.5))
-    ax.plot(t, tr["e_without"] * 1e3, label=f"without adaptation (RMS {result.summary['rms_without'] * 1e3:.3g} mm)")
-    ax.plot(t, tr["e_with"] * 1e3, label=f"with adaptation (RMS {result.summary['rms_with'] * 1e3:.3g} mm)")
+    ax.plot(
+        t,
+        tr["e_without"] * 1e3,
+        label=f"without adaptation (RMS {result.summary['rms_without'] * 1e3:.3g} mm)",
+    )
+    ax.plot(
+        t,
+        tr["e_with"] * 1e3,
+        label=f"with adaptation (RMS {result.summary['rms_with'] * 1e3:.3g} mm)",
+    )
     ax.set_xlabel("t [s]")
     ax.set_ylabel("y tracking error [mm]")
     ax.set_title("Fig. 2: circle tracking from 80 % of nominal parameters")
@@ -68,7 +76,12 @@ def plot_fig4(result: ExperimentResult, path: Path) -> Path:
     ax2.plot(t, tr["coulomb_hat"], label="estimate theta_f0")
     ax2.plot(t, tr["coulomb_true"], "k--", lw=0.8, label="true")
     ax2.fill_between(
-        t, 0.9 * tr["coulomb_true"], 1.1 * tr["coulomb_true"], color="grey", alpha=0.2, label="true +/- 10 %"
+        t,
+        0.9 * tr["coulomb_true"],
+        1.1 * tr["coulomb_true"],
+        color="grey",
+        alpha=0.2,
+        label="true +/- 10 %",
     )
     ax2.set_xlabel("t [s]")
     ax2.set_ylabel("Coulomb friction y [N]")

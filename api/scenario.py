@@ -62,7 +62,11 @@ PLANT_PRESETS: dict[str, Callable[..., PlantParams]] = {
     "xy_table_realistic": xy_table_realistic,
     "two_link_arm": two_link_arm,
 }
-TRAJECTORIES: dict[str, type] = {"circle": Circle, "point_to_point": PointToPoint, "multisine": MultiSine}
+TRAJECTORIES: dict[str, type] = {
+    "circle": Circle,
+    "point_to_point": PointToPoint,
+    "multisine": MultiSine,
+}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -82,9 +86,14 @@ class ControllerConfig:
             msg = f"controller.kind must be 'adaptive' or 'pd', got {self.kind!r}"
             raise ValueError(msg)
         if isinstance(self.initial, str) and self.initial not in ("nominal", "zero"):
-            msg = f"controller.initial must be 'nominal', 'zero' or a fraction of nominal, got {self.initial!r}"
+            msg = (
+                "controller.initial must be 'nominal', 'zero' or a fraction of nominal, "
+                f"got {self.initial!r}"
+            )
             raise ValueError(msg)
-        if not isinstance(self.initial, str) and not (math.isfinite(self.initial) and self.initial >= 0):
+        if not isinstance(self.initial, str) and not (
+            math.isfinite(self.initial) and self.initial >= 0
+        ):
             msg = f"controller.initial as a fraction of nominal must be >= 0, got {self.initial!r}"
             raise ValueError(msg)
 
@@ -115,14 +124,17 @@ class Scenario:
             msg = f"trajectory has {self.trajectory.n_dof} axes, the plant {self.plant.n_dof}"
             raise ValueError(msg)
         if len(self.controller.k_v) not in (1, self.plant.n_dof):
-            msg = f"controller.k_v needs 1 or {self.plant.n_dof} values, got {len(self.controller.k_v)}"
+            n = self.plant.n_dof
+            msg = f"controller.k_v needs 1 or {n} values, got {len(self.controller.k_v)}"
             raise ValueError(msg)
 
     def structure(self) -> ModelStructure:
         """The estimator's model for this plant (spatial frequency: a design constant)."""
         mechanism = "two_link_arm" if self.plant.mechanism == "two_link_arm" else "cartesian"
         freq = tuple(a.spatial_frequency for a in self.plant.axes)
-        return ModelStructure(mechanism=mechanism, axis_names=self.plant.axis_names, spatial_frequency=freq)
+        return ModelStructure(
+            mechanism=mechanism, axis_names=self.plant.axis_names, spatial_frequency=freq
+        )
 
     def start(self) -> tuple[FloatArray, FloatArray]:
         """Initial state on the trajectory [m], [m/s]."""
@@ -171,7 +183,9 @@ def scenario_from_mapping(data: Mapping[str, object], *, where: str = "scenario"
         msg = f"{where}: [plant] unknown key(s) {sorted(plant_t)}; known: preset, overrides"
         raise ValueError(msg)
     try:
-        plant = _with_overrides(PLANT_PRESETS[str(preset)](), {k: float(v) for k, v in dict(overrides).items()})
+        plant = _with_overrides(
+            PLANT_PRESETS[str(preset)](), {k: float(v) for k, v in dict(overrides).items()}
+        )
     except (TypeError, ValueError) as exc:
         msg = f"{where}: [plant.overrides] {exc}"
         raise ValueError(msg) from None
@@ -185,15 +199,24 @@ def scenario_from_mapping(data: Mapping[str, object], *, where: str = "scenario"
         traj_t.setdefault("amplitude", [0.6, 0.6])
     trajectory = _construct(TRAJECTORIES[str(kind)], traj_t, f"{where}: [trajectory]")
     ctl_t = _table(data, "controller", where)
-    ctl_t.setdefault("k_v", [300.0, 100.0] if plant.mechanism == "xy_table" else [20.0] * plant.n_dof)
+    ctl_t.setdefault(
+        "k_v", [300.0, 100.0] if plant.mechanism == "xy_table" else [20.0] * plant.n_dof
+    )
     controller = _construct(ControllerConfig, ctl_t, f"{where}: [controller]")
     sim_t = _table(data, "simulation", where)
     faults_raw = data.get("fault", [])
     if not isinstance(faults_raw, list):
         msg = f"{where}: 'fault' must be an array of tables ([[fault]])"
         raise ValueError(msg)
-    faults = tuple(fault_from_mapping(f, where=f"{where}: fault {i + 1}") for i, f in enumerate(faults_raw))
-    values: dict[str, object] = {"plant": plant, "trajectory": trajectory, "controller": controller, "faults": faults}
+    faults = tuple(
+        fault_from_mapping(f, where=f"{where}: fault {i + 1}") for i, f in enumerate(faults_raw)
+    )
+    values: dict[str, object] = {
+        "plant": plant,
+        "trajectory": trajectory,
+        "controller": controller,
+        "faults": faults,
+    }
     for key in ("duration", "dt", "n_substeps", "seed", "log_every"):
         if key in sim_t:
             values[key] = sim_t.pop(key)
@@ -249,7 +272,9 @@ def initial_theta(scenario: Scenario, structure: ModelStructure) -> FloatArray:
     return theta if initial == "nominal" else float(initial) * theta
 
 
-def build_controller(scenario: Scenario, structure: ModelStructure, theta0: FloatArray) -> SlotineLiController:
+def build_controller(
+    scenario: Scenario, structure: ModelStructure, theta0: FloatArray
+) -> SlotineLiController:
     """The scenario's controller; theta0 is (n_params,) or (n_runs, n_params)."""
     cfg = scenario.controller
     return SlotineLiController(
@@ -291,7 +316,9 @@ def run_scenario(
     structure = scenario.structure()
     runs = faults_per_run if faults_per_run is not None else (scenario.faults,)
     theta0 = initial_theta(scenario, structure)
-    controller = build_controller(scenario, structure, np.broadcast_to(theta0, (len(runs), structure.n_params)))
+    controller = build_controller(
+        scenario, structure, np.broadcast_to(theta0, (len(runs), structure.n_params))
+    )
     q0, dq0 = scenario.start()
     sim = PlantSim(
         scenario.plant,
@@ -303,5 +330,12 @@ def run_scenario(
         dq0=dq0,
         seed=scenario.seed if seeds is None else seeds,
     )
-    res = simulate(sim, controller, scenario.trajectory, scenario.duration, log_every=scenario.log_every, progress=progress)
+    res = simulate(
+        sim,
+        controller,
+        scenario.trajectory,
+        scenario.duration,
+        log_every=scenario.log_every,
+        progress=progress,
+    )
     return ScenarioResult(scenario=scenario, sim=res, param_labels=structure.param_labels)

@@ -121,7 +121,9 @@ def run_simulation(
     error = result.sim.error()[0]
     if plot is not None:
         series = {f"e_{a}": error[:, i] * 1e3 for i, a in enumerate(result.sim.axis_names)}
-        plot_path = plot_traces(result.sim.t, series, Path(plot), title="Tracking error", ylabel="e [mm]")
+        plot_path = plot_traces(
+            result.sim.t, series, Path(plot), title="Tracking error", ylabel="e [mm]"
+        )
     tail = error[int(0.75 * error.shape[0]) :]
     summary: dict[str, object] = {
         "n_samples": int(result.sim.t.size),

@@ -6,7 +6,7 @@ so the estimator's coefficients have no one-to-one true value in general. The no
 parameter vector is therefore defined as the least-squares projection of the plant's
 rigid inverse dynamics onto the estimator's regressor along a task:
 
-    theta_nom = argmin_theta sum_k || Y(q_k, dq_k, dq_k, ddq_k) theta - f_true(q_k, dq_k, ddq_k) ||^2
+    theta_nom = argmin_theta sum_k || Y(q_k, dq_k, dq_k, ddq_k) theta - f_true(...)_k ||^2
 
 over the states (q_d, dq_d, ddq_d) of the desired trajectory. For a plant whose
 friction is exactly the estimator's model (Stribeck and saturating terms zero) this
@@ -26,7 +26,9 @@ from plant.sim import Trajectory
 from ._types import FloatArray
 
 
-def task_states(trajectory: Trajectory, duration: float, dt: float = 1e-3) -> tuple[FloatArray, ...]:
+def task_states(
+    trajectory: Trajectory, duration: float, dt: float = 1e-3
+) -> tuple[FloatArray, ...]:
     """(t, q_d, dq_d, ddq_d) of `trajectory` sampled every `dt` over `duration` [s]."""
     t = np.arange(0.0, duration, dt)
     q, dq, ddq = trajectory.sample(t)
@@ -44,7 +46,7 @@ def nominal_theta(
     >>> from plant.trajectories import Circle
     >>> s = ModelStructure(spatial_frequency=(2 * np.pi / 0.12,) * 2)
     >>> theta, residual = nominal_theta(xy_table(), s, Circle())
-    >>> round(theta[s.index("coulomb", "y")], 1), residual < 0.02
+    >>> round(float(theta[s.index("coulomb", "y")]), 1), residual < 0.02
     (4.0, True)
     """
     _, q, dq, ddq = task_states(trajectory, duration)

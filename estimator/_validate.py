@@ -19,7 +19,8 @@ def as_array(x: object, name: str, *, ndim: int | None = None, finite: bool = Tr
         raise ValueError(msg)
     if finite and not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))[0]
-        msg = f"{name} must be finite, got {float(arr[tuple(bad)])!r} at index {tuple(int(i) for i in bad)}"
+        index = tuple(int(i) for i in bad)
+        msg = f"{name} must be finite, got {float(arr[tuple(bad)])!r} at index {index}"
         raise ValueError(msg)
     return arr
 

@@ -119,9 +119,7 @@ def unique_information(r: FloatArray) -> FloatArray:
     return np.where(diag > 0, diag / c_inv_diag, 0.0)
 
 
-def excitation_from_information(
-    r: FloatArray, w: FloatArray, reference: FloatArray
-) -> FloatArray:
+def excitation_from_information(r: FloatArray, w: FloatArray, reference: FloatArray) -> FloatArray:
     """Excitation in [0, 1], shape (..., n_params), from R (..., p, p) and W (...).
 
     `reference` (n_params,) holds the reference mean square m_i of each column.

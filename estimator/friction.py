@@ -60,7 +60,9 @@ def n_friction_columns(directional: bool) -> int:
     return len(FRICTION_NAMES_DIRECTIONAL if directional else FRICTION_NAMES)
 
 
-def friction_columns_into(dq: FloatArray, v_eps: float, out: FloatArray, *, directional: bool = False) -> None:
+def friction_columns_into(
+    dq: FloatArray, v_eps: float, out: FloatArray, *, directional: bool = False
+) -> None:
     """Write the friction columns feature-first: out[k] (shape of `dq`) is column k.
 
     The kernel behind :func:`friction_columns`, used directly by the controller with a

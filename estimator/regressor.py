@@ -114,10 +114,7 @@ class ModelStructure:
             raise ValueError(msg)
         freq = tuple(float(w) for w in self.spatial_frequency)
         if len(freq) != len(names):
-            msg = (
-                f"spatial_frequency must have one value per axis ({len(names)}), "
-                f"got {len(freq)}"
-            )
+            msg = f"spatial_frequency must have one value per axis ({len(names)}), got {len(freq)}"
             raise ValueError(msg)
         if self.periodic and not all(np.isfinite(w) and w > 0 for w in freq):
             msg = f"spatial_frequency must be > 0 [rad/m or rad/rad], got {freq}"
@@ -205,7 +202,9 @@ class ModelStructure:
         return np.array([float(values.get(k, default)) for k in self.param_labels])
 
     # -- columns -----------------------------------------------------------------
-    def axis_columns_into(self, q: FloatArray, dq: FloatArray, ddq_r: FloatArray, out: FloatArray) -> None:
+    def axis_columns_into(
+        self, q: FloatArray, dq: FloatArray, ddq_r: FloatArray, out: FloatArray
+    ) -> None:
         """Write the per-axis block feature-first: out[k] (shape of `q`) is column k.
 
         `out` has shape (n_axis_params, ..., n_dof); the controller keeps one such
@@ -216,7 +215,9 @@ class ModelStructure:
             out[0] = ddq_r
             k = 1
         n_fric = n_friction_columns(self.direction_dependent)
-        friction_columns_into(dq, self.v_eps, out[k : k + n_fric], directional=self.direction_dependent)
+        friction_columns_into(
+            dq, self.v_eps, out[k : k + n_fric], directional=self.direction_dependent
+        )
         k += n_fric
         if self.periodic:
             periodic_columns_into(
@@ -234,7 +235,9 @@ class ModelStructure:
         the block diagonal. The friction and periodic columns use the measured
         velocity `dq` (the paper's g(q, dq)); the inertia column uses ddq_r.
         """
-        q, dq, ddq_r = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in (q, dq, ddq_r)))
+        q, dq, ddq_r = np.broadcast_arrays(
+            *(np.asarray(a, dtype=np.float64) for a in (q, dq, ddq_r))
+        )
         out = np.empty((len(self.axis_param_names), *q.shape))
         self.axis_columns_into(q, dq, ddq_r, out)
         return np.moveaxis(out, 0, -1)

@@ -158,7 +158,8 @@ def task_gains(
     --------
     >>> t = np.linspace(0, 2, 200)
     >>> s = ModelStructure(axis_names=("x",), spatial_frequency=(50.0,))
-    >>> q, dq, ddq = 0.1 * np.sin(np.pi * t), 0.1 * np.pi * np.cos(np.pi * t), -0.1 * np.pi**2 * np.sin(np.pi * t)
+    >>> w = np.pi
+    >>> q, dq, ddq = 0.1 * np.sin(w * t), 0.1 * w * np.cos(w * t), -0.1 * w**2 * np.sin(w * t)
     >>> y = s.regressor(q[:, None], dq[:, None], dq[:, None], ddq[:, None])
     >>> g = task_gains(s, y, k_v=100.0)
     >>> bool(np.all(np.linalg.eigvalsh(g.gamma_inv) > 0))
@@ -169,10 +170,16 @@ def task_gains(
         raise ValueError(msg)
     y = as_array(y_task, "y_task", ndim=3)
     if y.shape[1:] != (structure.n_dof, structure.n_params):
-        msg = f"y_task must have shape (n_samples, {structure.n_dof}, {structure.n_params}), got {y.shape}"
+        expected = f"(n_samples, {structure.n_dof}, {structure.n_params})"
+        msg = f"y_task must have shape {expected}, got {y.shape}"
         raise ValueError(msg)
-    k = as_spd(np.broadcast_to(np.asarray(k_v, dtype=float), (structure.n_dof,)) if np.ndim(k_v) < 2 else k_v,
-               structure.n_dof, "k_v")
+    k = as_spd(
+        np.broadcast_to(np.asarray(k_v, dtype=float), (structure.n_dof,))
+        if np.ndim(k_v) < 2
+        else k_v,
+        structure.n_dof,
+        "k_v",
+    )
     # R = E[Y^T K_v^-1 Y]
     k_inv_y = np.linalg.solve(k, y)
     r = np.einsum("nki,nkj->ij", y, k_inv_y) / y.shape[0]
@@ -212,7 +219,7 @@ def physical_bounds(structure: ModelStructure) -> tuple[FloatArray, FloatArray]:
 
 @dataclass(frozen=True, slots=True, eq=False)
 class ControlStep:
-    """Result of one control period: force f (..., n_dof) [N], theta_hat (..., n_params), s (..., n_dof) [m/s]."""
+    """One control period: f (..., n_dof) [N], theta_hat (..., n_params), s (..., n_dof) [m/s]."""
 
     f: FloatArray
     theta_hat: FloatArray
@@ -241,7 +248,8 @@ class SlotineLiController:
     --------
     >>> s = ModelStructure(axis_names=("x",), spatial_frequency=(50.0,))
     >>> ctl = SlotineLiController(s, default_gains(s), dt=1e-3, theta0=np.zeros(6))
-    >>> out = ctl.step(0.0, np.zeros((1, 1)), np.zeros((1, 1)), np.array([1e-3]), np.zeros(1), np.zeros(1))
+    >>> z = np.zeros((1, 1))
+    >>> out = ctl.step(0.0, z, z, np.array([1e-3]), np.zeros(1), np.zeros(1))
     >>> out.f.round(3).tolist()                  # K_v * lam * e = 200 * 30 * 1e-3
     [[6.0]]
     >>> float(out.theta_hat[0, 5]) > 0            # periodic_cos: Y = cos(0) = 1, s > 0
@@ -275,7 +283,8 @@ class SlotineLiController:
             raise ValueError(msg)
         theta = as_array(theta0, "theta0")
         if theta.shape[-1:] != (structure.n_params,) or theta.ndim not in (1, 2):
-            msg = f"theta0 must have shape ({structure.n_params},) or (n_runs, {structure.n_params}), got {theta.shape}"
+            n = structure.n_params
+            msg = f"theta0 must have shape ({n},) or (n_runs, {n}), got {theta.shape}"
             raise ValueError(msg)
         self.structure = structure
         self.gains = gains
@@ -287,11 +296,16 @@ class SlotineLiController:
                 raise ValueError(msg)
             bounds = physical_bounds(structure)
         if bounds is not None:
-            lower = np.broadcast_to(np.asarray(bounds[0], dtype=float), (structure.n_params,)).copy()
-            upper = np.broadcast_to(np.asarray(bounds[1], dtype=float), (structure.n_params,)).copy()
+            lower = np.broadcast_to(
+                np.asarray(bounds[0], dtype=float), (structure.n_params,)
+            ).copy()
+            upper = np.broadcast_to(
+                np.asarray(bounds[1], dtype=float), (structure.n_params,)
+            ).copy()
             if np.any(lower > upper):
                 i = int(np.argmax(lower > upper))
-                msg = f"bounds: lower > upper for {structure.param_labels[i]} ({lower[i]} > {upper[i]})"
+                label = structure.param_labels[i]
+                msg = f"bounds: lower > upper for {label} ({lower[i]} > {upper[i]})"
                 raise ValueError(msg)
             self.bounds: tuple[FloatArray, FloatArray] | None = (lower, upper)
         else:
@@ -326,7 +340,9 @@ class SlotineLiController:
 
     def _allocate(self, n_runs: int) -> dict[str, FloatArray]:
         n_mech, n_dof, n_axis = self._n_mech, self.structure.n_dof, self._n_axis
-        theta = np.array(np.broadcast_to(self._theta0, (n_runs, self.structure.n_params)).T, order="C")
+        theta = np.array(
+            np.broadcast_to(self._theta0, (n_runs, self.structure.n_params)).T, order="C"
+        )
         n_axis_params = self.structure.n_params - n_mech
         state = {
             "theta": theta,
@@ -337,7 +353,9 @@ class SlotineLiController:
         }
         gam = self._diag["gamma_inv"]
         if gam is not None:
-            state["dt_gamma_axis"] = (self.dt * gam[n_mech:]).reshape(n_dof, n_axis).T[:, None, :].copy()
+            state["dt_gamma_axis"] = (
+                (self.dt * gam[n_mech:]).reshape(n_dof, n_axis).T[:, None, :].copy()
+            )
             state["dt_gamma_mech"] = self.dt * gam[:n_mech]
         if self.bounds is not None:
             lo, hi = self.bounds
@@ -346,7 +364,9 @@ class SlotineLiController:
             finite = np.isfinite(state["lower_axis"]) | np.isfinite(state["upper_axis"])
             bounded = np.flatnonzero(finite.any(axis=(1, 2)))
             # a contiguous slice keeps the clipped rows a view (fancy indexing would copy)
-            state["bounded_rows"] = slice(int(bounded[0]), int(bounded[-1]) + 1) if bounded.size else slice(0, 0)
+            state["bounded_rows"] = (
+                slice(int(bounded[0]), int(bounded[-1]) + 1) if bounded.size else slice(0, 0)
+            )
         return state
 
     def _theta_hat(self, state: dict[str, FloatArray]) -> FloatArray:
@@ -428,14 +448,23 @@ class SlotineLiController:
                 np.maximum(theta_axis[rows], state["lower_axis"][rows], out=theta_axis[rows])
                 np.minimum(theta_axis[rows], state["upper_axis"][rows], out=theta_axis[rows])
                 if n_mech:
-                    np.clip(state["mech"], self.bounds[0][:n_mech], self.bounds[1][:n_mech], out=state["mech"])
+                    np.clip(
+                        state["mech"],
+                        self.bounds[0][:n_mech],
+                        self.bounds[1][:n_mech],
+                        out=state["mech"],
+                    )
         theta_hat = self._theta_hat(state)
         if single:
             return ControlStep(f=f[0], theta_hat=theta_hat.reshape(-1), s=s[0])
         return ControlStep(f=f, theta_hat=theta_hat, s=s)
 
     def _full_gamma_step(
-        self, state: dict[str, FloatArray], yts_axis: FloatArray, mech_cols: FloatArray | None, s: FloatArray
+        self,
+        state: dict[str, FloatArray],
+        yts_axis: FloatArray,
+        mech_cols: FloatArray | None,
+        s: FloatArray,
     ) -> None:
         """Adaptation with a full Gamma^-1: Y^T s in label order, one matrix product."""
         n_runs = yts_axis.shape[1]

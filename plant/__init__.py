@@ -30,7 +30,14 @@ from .model import (
     xy_table,
     xy_table_realistic,
 )
-from .recording import INTERPOLATED, Samples, check_sampling, iter_recording, read_recording, write_recording
+from .recording import (
+    INTERPOLATED,
+    Samples,
+    check_sampling,
+    iter_recording,
+    read_recording,
+    write_recording,
+)
 from .sim import Measurement, PlantSim, SimResult, SimulationDiverged, simulate
 from .trajectories import Circle, MultiSine, PointToPoint
 

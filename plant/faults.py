@@ -84,7 +84,10 @@ class AbruptFault:
     def __post_init__(self) -> None:
         _check_common(self.axis, self.parameter, self.t_start)
         if not (math.isfinite(self.factor) and self.factor >= 0 and math.isfinite(self.delta)):
-            msg = f"factor must be finite and >= 0 and delta finite, got {self.factor!r}, {self.delta!r}"
+            msg = (
+                "factor must be finite and >= 0 and delta finite, "
+                f"got {self.factor!r}, {self.delta!r}"
+            )
             raise ValueError(msg)
 
     def factor_at(self, t: FloatArray) -> FloatArray:
@@ -130,7 +133,9 @@ class GradualWear:
 
     def delta_at(self, t: FloatArray) -> FloatArray:
         """Additive change rate * (min(t, t_end) - t_start)+ [parameter unit]."""
-        elapsed = np.clip(np.minimum(np.asarray(t, dtype=float), self.t_end) - self.t_start, 0.0, None)
+        elapsed = np.clip(
+            np.minimum(np.asarray(t, dtype=float), self.t_end) - self.t_start, 0.0, None
+        )
         return self.rate * elapsed
 
 
@@ -166,7 +171,10 @@ class IntermittentFault:
             msg = f"duty must be in (0, 1], got {self.duty!r}"
             raise ValueError(msg)
         if not (math.isfinite(self.factor) and self.factor >= 0 and math.isfinite(self.delta)):
-            msg = f"factor must be finite and >= 0 and delta finite, got {self.factor!r}, {self.delta!r}"
+            msg = (
+                "factor must be finite and >= 0 and delta finite, "
+                f"got {self.factor!r}, {self.delta!r}"
+            )
             raise ValueError(msg)
         if not self.t_end > self.t_start:
             msg = f"t_end must be > t_start [s], got {self.t_end!r} <= {self.t_start!r}"
@@ -187,7 +195,11 @@ class IntermittentFault:
 
 
 Fault = AbruptFault | GradualWear | IntermittentFault
-_KINDS: dict[str, type] = {"abrupt": AbruptFault, "wear": GradualWear, "intermittent": IntermittentFault}
+_KINDS: dict[str, type] = {
+    "abrupt": AbruptFault,
+    "wear": GradualWear,
+    "intermittent": IntermittentFault,
+}
 
 
 def apply_faults(params: PlantParams, faults: Sequence[Fault], t: float) -> PlantParams:
@@ -262,7 +274,9 @@ def load_faults(path: str | Path) -> tuple[Fault, ...]:
     if not isinstance(entries, list):
         msg = f"{path}: 'fault' must be an array of tables ([[fault]])"
         raise ValueError(msg)
-    return tuple(fault_from_mapping(e, where=f"{path}: fault {i + 1}") for i, e in enumerate(entries))
+    return tuple(
+        fault_from_mapping(e, where=f"{path}: fault {i + 1}") for i, e in enumerate(entries)
+    )
 
 
 class FaultSchedule:
@@ -277,25 +291,30 @@ class FaultSchedule:
 
     Examples
     --------
-    >>> s = FaultSchedule([[], [AbruptFault(axis="y", parameter="coulomb", t_start=1.0, factor=2.0)]],
-    ...                   ("x", "y"))
+    >>> step = AbruptFault(axis="y", parameter="coulomb", t_start=1.0, factor=2.0)
+    >>> s = FaultSchedule([[], [step]], ("x", "y"))
     >>> base = np.ones((len(AXIS_FIELDS), 2, 2))
     >>> i = AXIS_FIELDS.index("coulomb_pos")
     >>> s.apply(base, 2.0)[i].tolist()
     [[1.0, 1.0], [1.0, 2.0]]
     """
 
-    def __init__(self, faults_per_run: Sequence[Sequence[Fault]], axis_names: tuple[str, ...]) -> None:
+    def __init__(
+        self, faults_per_run: Sequence[Sequence[Fault]], axis_names: tuple[str, ...]
+    ) -> None:
         self.faults_per_run = tuple(tuple(f) for f in faults_per_run)
         self.axis_names = tuple(axis_names)
         rows = []  # (run, axis index, field index, fault)
         for run, faults in enumerate(self.faults_per_run):
             for fault in faults:
                 if fault.axis not in self.axis_names:
-                    msg = f"run {run}: fault on unknown axis {fault.axis!r}; axes are {self.axis_names}"
+                    axes = self.axis_names
+                    msg = f"run {run}: fault on unknown axis {fault.axis!r}; axes are {axes}"
                     raise ValueError(msg)
                 for name in resolve_parameter(fault.parameter):
-                    rows.append((run, self.axis_names.index(fault.axis), AXIS_FIELDS.index(name), fault))
+                    rows.append(
+                        (run, self.axis_names.index(fault.axis), AXIS_FIELDS.index(name), fault)
+                    )
         self._rows = rows
         self._run = np.array([r[0] for r in rows], dtype=np.intp)
         self._axis = np.array([r[1] for r in rows], dtype=np.intp)
@@ -323,7 +342,9 @@ class FaultSchedule:
     def _active(self, t: float) -> FloatArray:
         phase = np.mod(t - self._t_start, self._period)
         on = t >= self._t_start
-        return np.where(self._is_intermittent, on & (t < self._t_end) & (phase < self._duty * self._period), on)
+        return np.where(
+            self._is_intermittent, on & (t < self._t_end) & (phase < self._duty * self._period), on
+        )
 
     def contributions(self, t: float) -> tuple[FloatArray, FloatArray]:
         """Per fault row: (factor, delta) at time t [s]."""
@@ -374,7 +395,9 @@ class FaultSchedule:
             for run, axis, field, fault in self._rows:
                 name = AXIS_FIELDS[field]
                 v = values[field, run, axis]
-                if (name == "mass" and v <= 0) or (v < 0 and not name.startswith(("periodic", "offset"))):
+                if (name == "mass" and v <= 0) or (
+                    v < 0 and not name.startswith(("periodic", "offset"))
+                ):
                     msg = (
                         f"run {run}: fault {fault.kind} on axis {fault.axis!r} drives {name} to "
                         f"{v:.6g} at t = {t:.6g} s, outside its physical range"

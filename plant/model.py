@@ -93,7 +93,9 @@ class AxisParams:
     periodic_sin_neg: float = 0.0  # [N]
     periodic_cos_pos: float = 0.0  # [N]
     periodic_cos_neg: float = 0.0  # [N]
-    spatial_frequency: float = 2.0 * math.pi / 0.12  # w_p: one cycle per 0.12 m belt pulley turn [rad/m]
+    spatial_frequency: float = (
+        2.0 * math.pi / 0.12
+    )  # w_p: one cycle per 0.12 m belt pulley turn [rad/m]
     # unmodelled effects (off by default)
     offset: float = 0.0  # constant force, e.g. a cable carrier or gravity on a tilt [N]
     periodic2_sin: float = 0.0  # second spatial frequency [N]
@@ -297,7 +299,9 @@ def xy_table(**overrides: float) -> PlantParams:
         mass=3.0, rotor_inertia=0.33, coulomb=4.0, sqrt=2.0, viscous=12.0,
         periodic_sin=0.6, periodic_cos=-0.8,
     )  # fmt: skip
-    return _with_overrides(PlantParams(mechanism="xy_table", axis_names=("x", "y"), axes=(x, y)), overrides)
+    return _with_overrides(
+        PlantParams(mechanism="xy_table", axis_names=("x", "y"), axes=(x, y)), overrides
+    )
 
 
 def xy_table_realistic(**overrides: float) -> PlantParams:
@@ -346,7 +350,9 @@ def two_link_arm(**overrides: float) -> PlantParams:
         coulomb=0.8, viscous=1.0, periodic_cos=0.1, spatial_frequency=4.0,
         stribeck_velocity=0.01, saturating_velocity=0.1,
     )  # fmt: skip
-    arm = PlantParams(mechanism="two_link_arm", axis_names=("j1", "j2"), axes=(j1, j2), gravity=9.81)
+    arm = PlantParams(
+        mechanism="two_link_arm", axis_names=("j1", "j2"), axes=(j1, j2), gravity=9.81
+    )
     return _with_overrides(arm, overrides)
 
 
@@ -364,7 +370,9 @@ def _with_overrides(params: PlantParams, overrides: dict[str, float]) -> PlantPa
 # Dynamics on field arrays. `p` maps field name -> array broadcastable to (..., n_dof);
 # these kernels are shared by the simulator (batched over runs) and the public wrappers.
 # --------------------------------------------------------------------------------------
-def _mass_matrix(mechanism: str, p: dict[str, FloatArray], q: FloatArray, gravity: float) -> FloatArray:
+def _mass_matrix(
+    mechanism: str, p: dict[str, FloatArray], q: FloatArray, gravity: float
+) -> FloatArray:
     """M(q), shape (..., n_dof, n_dof), rotor inertias included (rigid transmission)."""
     m, b = p["mass"], p["rotor_inertia"]
     m, b = np.broadcast_arrays(m, b, q)[:2]
@@ -433,9 +441,16 @@ def _disturbance(p: dict[str, FloatArray], q: FloatArray, dq: FloatArray) -> Flo
     """Position-periodic disturbance plus the unmodelled offset and second frequency."""
     pos = dq >= 0
     phase = p["spatial_frequency"] * q
-    out = _pick(p, "periodic_sin", pos) * np.sin(phase) + _pick(p, "periodic_cos", pos) * np.cos(phase)
+    out = _pick(p, "periodic_sin", pos) * np.sin(phase) + _pick(p, "periodic_cos", pos) * np.cos(
+        phase
+    )
     phase2 = p["spatial_frequency_2"] * q
-    return out + p["periodic2_sin"] * np.sin(phase2) + p["periodic2_cos"] * np.cos(phase2) + p["offset"]
+    return (
+        out
+        + p["periodic2_sin"] * np.sin(phase2)
+        + p["periodic2_cos"] * np.cos(phase2)
+        + p["offset"]
+    )
 
 
 def field_dict(params: PlantParams) -> dict[str, FloatArray]:
@@ -460,7 +475,9 @@ def friction_force(params: PlantParams, dq: FloatArray) -> FloatArray:
     return np.sign(dq) * static + _sliding_friction(p, dq)
 
 
-def inverse_dynamics(params: PlantParams, q: FloatArray, dq: FloatArray, ddq: FloatArray) -> FloatArray:
+def inverse_dynamics(
+    params: PlantParams, q: FloatArray, dq: FloatArray, ddq: FloatArray
+) -> FloatArray:
     """Force f = M(q) ddq + C(q, dq) dq + g(q, dq) of the rigid machine, shape (..., n_dof).
 
     The transmission is taken as rigid (the quasi-static force a compliant axis needs

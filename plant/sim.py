@@ -23,9 +23,9 @@ which sticks exactly (v+ = 0) when the applied force cannot overcome static fric
 and never chatters, whatever h. For the XY-table (M diagonal) this is exact. For the
 coupled arm the rule is applied per axis with (M^-1)_ii to find each axis' friction
 force, which then acts through the full M^-1: exact while the axes slide, a Jacobi
-approximation of the stick condition when one axis sticks while the other moves. Velocity-dependent friction beyond the static level is
-explicit, which needs h F_v / m < 1 (checked). A compliant transmission splits an axis
-into a motor inertia b and the load: b dv_m = f - F_t, with the transmission force
+approximation of the stick condition when one axis sticks while the other moves.
+Velocity-dependent friction beyond the static level is explicit, which needs
+h F_v / m < 1 (checked). A compliant transmission splits an axis into a motor inertia b and the load: b dv_m = f - F_t, with the transmission force
 F_t = k dz(theta - q, backlash) + c (v_m - v) (dz: dead zone of the backlash), also
 integrated symplectically, which needs h omega < 1 for its resonance omega (checked; the
 error names the number of sub-steps needed). Actuator lag is integrated exactly (first
@@ -50,13 +50,13 @@ import numpy as np
 
 from ._types import FloatArray
 from .faults import Fault, FaultSchedule, apply_faults
-from .recording import Samples
 from .model import (
     AXIS_FIELDS,
     PlantParams,
     _arm_inertial,
     _coriolis_gravity,
 )
+from .recording import Samples
 
 _FIELD = {n: i for i, n in enumerate(AXIS_FIELDS)}
 # A velocity beyond this is taken as numerical divergence [m/s or rad/s].
@@ -80,7 +80,13 @@ class Controller(Protocol):
     """Anything with the controller's step signature (returns an object with `.f`)."""
 
     def step(
-        self, t: float, q: FloatArray, dq: FloatArray, q_d: FloatArray, dq_d: FloatArray, ddq_d: FloatArray
+        self,
+        t: float,
+        q: FloatArray,
+        dq: FloatArray,
+        q_d: FloatArray,
+        dq_d: FloatArray,
+        ddq_d: FloatArray,
     ) -> object: ...
 
 
@@ -93,7 +99,9 @@ class Trajectory(Protocol):
     def sample(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]: ...
 
 
-def _as_faults_per_run(faults: Sequence[Fault] | Sequence[Sequence[Fault]], n_runs: int) -> list[list[Fault]]:
+def _as_faults_per_run(
+    faults: Sequence[Fault] | Sequence[Sequence[Fault]], n_runs: int
+) -> list[list[Fault]]:
     faults = list(faults)
     if not faults:
         return [[] for _ in range(n_runs)]
@@ -166,7 +174,11 @@ class PlantSim:
             if not isinstance(p, PlantParams):
                 msg = f"params[{i}] must be PlantParams, got {type(p).__name__}"
                 raise TypeError(msg)
-            if (p.mechanism, p.axis_names, p.gravity) != (first.mechanism, first.axis_names, first.gravity):
+            if (p.mechanism, p.axis_names, p.gravity) != (
+                first.mechanism,
+                first.axis_names,
+                first.gravity,
+            ):
                 msg = f"params[{i}] has another mechanism, axes or gravity than params[0]"
                 raise ValueError(msg)
             if tuple(a.compliant for a in p.axes) != tuple(a.compliant for a in first.axes):
@@ -198,8 +210,12 @@ class PlantSim:
         self._compliant = np.array([a.compliant for a in first.axes], dtype=bool)
         self._rng = np.random.default_rng(seed)
         shape = (self.n_runs, self.n_dof)
-        self._q = np.asfortranarray(np.broadcast_to(np.asarray(0.0 if q0 is None else q0, dtype=float), shape))
-        self._v = np.asfortranarray(np.broadcast_to(np.asarray(0.0 if dq0 is None else dq0, dtype=float), shape))
+        self._q = np.asfortranarray(
+            np.broadcast_to(np.asarray(0.0 if q0 is None else q0, dtype=float), shape)
+        )
+        self._v = np.asfortranarray(
+            np.broadcast_to(np.asarray(0.0 if dq0 is None else dq0, dtype=float), shape)
+        )
         for name, arr in (("q0", self._q), ("dq0", self._v)):
             if not np.all(np.isfinite(arr)):
                 msg = f"{name} must be finite"
@@ -231,14 +247,25 @@ class PlantSim:
             return bool(np.any(p[name + "_pos"] != p[name + "_neg"]))
 
         self._directional = any(
-            differs(n) for n in ("coulomb", "stribeck", "saturating", "sqrt", "viscous", "periodic_sin", "periodic_cos")
+            differs(n)
+            for n in (
+                "coulomb",
+                "stribeck",
+                "saturating",
+                "sqrt",
+                "viscous",
+                "periodic_sin",
+                "periodic_cos",
+            )
         )
         self._has = {
             n: bool(np.any(p[n + "_pos"] != 0) or np.any(p[n + "_neg"] != 0))
             for n in ("stribeck", "saturating", "sqrt", "periodic_sin", "periodic_cos")
         }
         self._has["periodic"] = self._has.pop("periodic_sin") or self._has.pop("periodic_cos")
-        self._has["periodic2"] = bool(np.any(p["periodic2_sin"] != 0) or np.any(p["periodic2_cos"] != 0))
+        self._has["periodic2"] = bool(
+            np.any(p["periodic2_sin"] != 0) or np.any(p["periodic2_cos"] != 0)
+        )
         self._has["offset"] = bool(np.any(p["offset"] != 0))
         self._has["lag"] = bool(np.any(p["actuator_lag"] > 0))
         self._has["limit"] = bool(np.any(np.isfinite(p["force_limit"])))
@@ -267,11 +294,17 @@ class PlantSim:
             self._h_inv_m = self.h / m_load
         self._m_load_diag = m_load
         self._h_inv_b = np.where(self._compliant, self.h / np.where(b > 0, b, 1.0), 0.0)
-        self._periodic_amp = [np.hypot(p["periodic_sin" + d], p["periodic_cos" + d]) for d in ("_pos", "_neg")]
-        self._periodic_shift = [np.arctan2(p["periodic_cos" + d], p["periodic_sin" + d]) for d in ("_pos", "_neg")]
+        self._periodic_amp = [
+            np.hypot(p["periodic_sin" + d], p["periodic_cos" + d]) for d in ("_pos", "_neg")
+        ]
+        self._periodic_shift = [
+            np.arctan2(p["periodic_cos" + d], p["periodic_sin" + d]) for d in ("_pos", "_neg")
+        ]
         lag = p["actuator_lag"]
         self._lag_alpha = np.where(lag > 0, -np.expm1(-self.h / np.where(lag > 0, lag, 1.0)), 1.0)
-        self._stiff = np.where(self._compliant, np.where(np.isfinite(p["stiffness"]), p["stiffness"], 0.0), 0.0)
+        self._stiff = np.where(
+            self._compliant, np.where(np.isfinite(p["stiffness"]), p["stiffness"], 0.0), 0.0
+        )
         self._half_gap = 0.5 * p["backlash"]
 
     def _check_step(self) -> None:
@@ -282,7 +315,9 @@ class PlantSim:
         else:
             p1, p2, p3 = self._arm_p
             # smallest eigenvalue bound of M over q: the diagonal at cos q2 = -1 is conservative
-            m_eff = np.stack((p1 + p2 - 2 * np.abs(p3) + self._b_rigid[:, 0], p2 + self._b_rigid[:, 1]), -1)
+            m_eff = np.stack(
+                (p1 + p2 - 2 * np.abs(p3) + self._b_rigid[:, 0], p2 + self._b_rigid[:, 1]), -1
+            )
             m_eff = np.maximum(m_eff, 1e-12)
         slope = (
             np.maximum(p["viscous_pos"], p["viscous_neg"])
@@ -293,8 +328,9 @@ class PlantSim:
             run, axis = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
             limit = float((m_eff / slope)[run, axis])
             msg = (
-                f"sub-step h = dt / n_substeps = {self.h:.3g} s is too long for the viscous friction "
-                f"of axis {self.axis_names[axis]!r} (run {run}): h must be < m / F_v = {limit:.3g} s"
+                f"sub-step h = dt / n_substeps = {self.h:.3g} s is too long for the viscous "
+                f"friction of axis {self.axis_names[axis]!r} (run {run}): "
+                f"h must be < m / F_v = {limit:.3g} s"
             )
             raise ValueError(msg)
         if self._any_compliant:
@@ -305,11 +341,14 @@ class PlantSim:
             worst = np.maximum(self.h * omega, damp)
             if np.any(worst >= 1.0):
                 run, axis = np.unravel_index(int(np.argmax(worst)), worst.shape)
-                h_max = 1.0 / max(float(omega[run, axis]), float(p["damping"][run, axis] * inv[run, axis]))
+                h_max = 1.0 / max(
+                    float(omega[run, axis]), float(p["damping"][run, axis] * inv[run, axis])
+                )
                 need = math.ceil(self.dt / h_max) + 1
                 msg = (
                     f"sub-step h = {self.h:.3g} s is too long for the transmission of axis "
-                    f"{self.axis_names[axis]!r} (run {run}, resonance {omega[run, axis] / (2 * math.pi):.4g} Hz): "
+                    f"{self.axis_names[axis]!r} (run {run}, resonance "
+                    f"{omega[run, axis] / (2 * math.pi):.4g} Hz): "
                     f"h must be < {h_max:.3g} s, i.e. n_substeps >= {need} at dt = {self.dt:g} s"
                 )
                 raise ValueError(msg)
@@ -366,7 +405,8 @@ class PlantSim:
         bad = ~np.isfinite(v) | (np.abs(np.nan_to_num(v, nan=np.inf)) >= _V_DIVERGED)
         run, axis = (int(i) for i in np.argwhere(bad)[0])
         msg = (
-            f"simulation diverged at t = {self.t:.6g} s in run {run}, axis {self.axis_names[axis]!r} "
+            f"simulation diverged at t = {self.t:.6g} s in run {run}, "
+            f"axis {self.axis_names[axis]!r} "
             f"(velocity {v[run, axis]!r}); lower the gains or dt, or raise n_substeps"
         )
         raise SimulationDiverged(msg)
@@ -434,7 +474,10 @@ class PlantSim:
             # while sliding), which then acts through the full M^-1 on both axes.
             minv, v_free = self._arm_free_velocity(q, v, drive - load)
             h_inv_diag = np.stack((minv[0], minv[2]), axis=-1)
-            impulse = np.minimum(np.maximum(v_free, -h_inv_diag * fs_neg), h_inv_diag * fs_pos) / h_inv_diag
+            impulse = (
+                np.minimum(np.maximum(v_free, -h_inv_diag * fs_neg), h_inv_diag * fs_pos)
+                / h_inv_diag
+            )
             v_new = np.copy(v_free)
             v_new[:, 0] -= minv[0] * impulse[:, 0] + minv[1] * impulse[:, 1]
             v_new[:, 1] -= minv[1] * impulse[:, 0] + minv[2] * impulse[:, 1]
@@ -447,7 +490,9 @@ class PlantSim:
             self._theta = self._q
             self._v_m = v_new
 
-    def _arm_free_velocity(self, q: FloatArray, v: FloatArray, force: FloatArray) -> tuple[tuple[FloatArray, ...], FloatArray]:
+    def _arm_free_velocity(
+        self, q: FloatArray, v: FloatArray, force: FloatArray
+    ) -> tuple[tuple[FloatArray, ...], FloatArray]:
         """h M^-1 as its entries (h m11^-1, h m12^-1, h m22^-1), and v + h M^-1 force (arm)."""
         p1, p2, p3 = self._arm_p
         c2 = np.cos(q[:, 1])
@@ -542,7 +587,6 @@ class SimResult:
                 delta = delta + fault.delta_at(self.t)
         return base * factor + delta
 
-
     def truth_fields(self, run: int) -> list[tuple[str, str]]:
         """(axis, name) of the plant parameters logged as ``theta_true_<name>_<axis>``.
 
@@ -582,13 +626,18 @@ class SimResult:
         if self.theta_hat is not None:
             labels = list(theta_labels or [])
             if len(labels) != self.theta_hat.shape[-1]:
-                msg = f"theta_labels must name the {self.theta_hat.shape[-1]} estimated parameters, got {len(labels)}"
+                n_params = self.theta_hat.shape[-1]
+                msg = (
+                    f"theta_labels must name the {n_params} estimated parameters, got {len(labels)}"
+                )
                 raise ValueError(msg)
             for i, label in enumerate(labels):
                 extra[f"theta_hat_{label}"] = np.array(self.theta_hat[run, :, i])
         for axis, name in self.truth_fields(run):
             extra[f"theta_true_{name}_{axis}"] = self.true_values(run, name, axis)
-        units = tuple("rad" if self.params[run].mechanism == "two_link_arm" else "m" for _ in self.axis_names)
+        units = tuple(
+            "rad" if self.params[run].mechanism == "two_link_arm" else "m" for _ in self.axis_names
+        )
         return Samples(
             t=np.array(self.t),
             q=np.array(self.q[run]),

@@ -60,7 +60,8 @@ class Circle:
             msg = f"radius must be > 0 [m], got {self.radius!r}"
             raise ValueError(msg)
         if not (math.isfinite(self.angular_velocity) and self.angular_velocity != 0):
-            msg = f"angular_velocity must be finite and non-zero [rad/s], got {self.angular_velocity!r}"
+            w = self.angular_velocity
+            msg = f"angular_velocity must be finite and non-zero [rad/s], got {w!r}"
             raise ValueError(msg)
         if len(self.center) != 2:
             msg = f"center must be (cx, cy) [m], got {self.center!r}"
@@ -108,7 +109,10 @@ class PointToPoint:
             msg = f"waypoints must be >= 2 finite points of equal length, got {self.waypoints!r}"
             raise ValueError(msg)
         if not (self.move_time > 0 and self.dwell_time >= 0):
-            msg = f"move_time must be > 0 and dwell_time >= 0 [s], got {self.move_time!r}, {self.dwell_time!r}"
+            msg = (
+                "move_time must be > 0 and dwell_time >= 0 [s], "
+                f"got {self.move_time!r}, {self.dwell_time!r}"
+            )
             raise ValueError(msg)
 
     @property
@@ -162,7 +166,10 @@ class MultiSine:
 
     def __post_init__(self) -> None:
         if len(self.amplitude) != len(self.center) or not self.amplitude:
-            msg = f"amplitude and center need one value per axis, got {self.amplitude!r}, {self.center!r}"
+            msg = (
+                "amplitude and center need one value per axis, "
+                f"got {self.amplitude!r}, {self.center!r}"
+            )
             raise ValueError(msg)
         if not self.frequencies or any(not (f > 0 and math.isfinite(f)) for f in self.frequencies):
             msg = f"frequencies must be > 0 [Hz], got {self.frequencies!r}"

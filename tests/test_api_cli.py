@@ -34,7 +34,7 @@ factor = 2.0
 """
 
 
-def test_simulate_writes_a_recording_with_estimates_and_truth(tmp_path, capsys) -> None:  # noqa: ANN001
+def test_simulate_writes_a_recording_with_estimates_and_truth(tmp_path, capsys) -> None:
     cfg = tmp_path / "scenario.toml"
     cfg.write_text(SCENARIO)
     out = tmp_path / "run.parquet"
@@ -49,10 +49,12 @@ def test_simulate_writes_a_recording_with_estimates_and_truth(tmp_path, capsys) 
     assert float(rec.t[np.argmax(truth > 5.0)]) == pytest.approx(1.5, abs=1e-9)
     coulomb_hat = rec.extra["theta_hat_coulomb_y"]
     assert coulomb_hat[-1] > 1.5 * coulomb_hat[1400]  # the estimate followed the step
-    assert summary["theta_hat_final"]["coulomb_y"] == pytest.approx(float(coulomb_hat[-1]), rel=1e-12)
+    assert summary["theta_hat_final"]["coulomb_y"] == pytest.approx(
+        float(coulomb_hat[-1]), rel=1e-12
+    )
 
 
-def test_simulate_csv_round_trip_keeps_the_numbers(tmp_path) -> None:  # noqa: ANN001
+def test_simulate_csv_round_trip_keeps_the_numbers(tmp_path) -> None:
     out = tmp_path / "run.csv"
     assert main(["simulate", "--duration", "0.5", "--out", str(out), "--quiet"]) == 0
     rec = read_recording(out)
@@ -61,7 +63,9 @@ def test_simulate_csv_round_trip_keeps_the_numbers(tmp_path) -> None:  # noqa: A
     again = run_scenario(Scenario(duration=0.5)).to_samples(0)
     np.testing.assert_allclose(rec.q, again.q, rtol=1e-15, atol=0)
     np.testing.assert_allclose(rec.f, again.f, rtol=1e-15, atol=0)
-    np.testing.assert_allclose(rec.extra["theta_hat_viscous_x"], again.extra["theta_hat_viscous_x"], rtol=1e-15)
+    np.testing.assert_allclose(
+        rec.extra["theta_hat_viscous_x"], again.extra["theta_hat_viscous_x"], rtol=1e-15
+    )
 
 
 @pytest.mark.parametrize(
@@ -76,7 +80,7 @@ def test_simulate_csv_round_trip_keeps_the_numbers(tmp_path) -> None:  # noqa: A
         ("this is not toml", "not valid TOML"),
     ],
 )
-def test_bad_scenarios_name_the_file_and_key(tmp_path, text: str, match: str) -> None:  # noqa: ANN001
+def test_bad_scenarios_name_the_file_and_key(tmp_path, text: str, match: str) -> None:
     cfg = tmp_path / "bad.toml"
     cfg.write_text(text)
     with pytest.raises(ValueError, match=match) as info:
@@ -84,7 +88,7 @@ def test_bad_scenarios_name_the_file_and_key(tmp_path, text: str, match: str) ->
     assert "bad.toml" in str(info.value)
 
 
-def test_cli_reports_bad_input_in_one_line(tmp_path, capsys) -> None:  # noqa: ANN001
+def test_cli_reports_bad_input_in_one_line(tmp_path, capsys) -> None:
     cfg = tmp_path / "bad.toml"
     cfg.write_text("[controller]\nlamda = 3.0\n")
     out = tmp_path / "never.csv"

@@ -32,19 +32,19 @@ def demo(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, object]:
 
 
 @pytest.mark.slow
-def test_demo_json_keys(demo) -> None:  # noqa: ANN001
+def test_demo_json_keys(demo) -> None:
     doc, _ = demo
     assert set(doc) == {"fig2", "fig3", "fig4"}
     assert {"rms_without", "rms_with", "ratio"} <= set(doc["fig2"])
     assert {"param_error_final", "rms_with"} <= set(doc["fig3"])
-    assert {
-        "coulomb_true_before", "coulomb_true_after", "coulomb_hat_before", "coulomb_hat_after", "settle_s", "error_peak_ratio"
-    } <= set(doc["fig4"])  # fmt: skip
+    fig4_keys = ("coulomb_true_before", "coulomb_true_after", "coulomb_hat_before")
+    fig4_keys += ("coulomb_hat_after", "settle_s", "error_peak_ratio")
+    assert set(fig4_keys) <= set(doc["fig4"])
     assert set(doc["fig3"]["param_error_final"]) == set(ModelStructure().param_labels)
 
 
 @pytest.mark.slow
-def test_fig2_adaptation_cuts_the_tracking_error(demo) -> None:  # noqa: ANN001
+def test_fig2_adaptation_cuts_the_tracking_error(demo) -> None:
     s = demo[0]["fig2"]
     assert s["ratio"] >= 20.0  # issue: at least 3; measured 52.6
     assert s["rms_with"] < 5e-5
@@ -52,7 +52,7 @@ def test_fig2_adaptation_cuts_the_tracking_error(demo) -> None:  # noqa: ANN001
 
 
 @pytest.mark.slow
-def test_fig3_estimates_converge_from_zero(demo) -> None:  # noqa: ANN001
+def test_fig3_estimates_converge_from_zero(demo) -> None:
     s = demo[0]["fig3"]
     assert max(abs(v) for v in s["param_error_final"].values()) < 0.25
     for axis in ("x", "y"):
@@ -62,7 +62,7 @@ def test_fig3_estimates_converge_from_zero(demo) -> None:  # noqa: ANN001
 
 
 @pytest.mark.slow
-def test_fig4_estimate_shows_the_bearing_failure(demo) -> None:  # noqa: ANN001
+def test_fig4_estimate_shows_the_bearing_failure(demo) -> None:
     s = demo[0]["fig4"]
     assert (s["coulomb_true_before"], s["coulomb_true_after"]) == (4.0, 8.0)
     assert abs(s["coulomb_hat_after"] - s["coulomb_true_after"]) <= 0.1 * s["coulomb_true_after"]
@@ -72,7 +72,7 @@ def test_fig4_estimate_shows_the_bearing_failure(demo) -> None:  # noqa: ANN001
 
 
 @pytest.mark.slow
-def test_demo_writes_the_plots(demo) -> None:  # noqa: ANN001
+def test_demo_writes_the_plots(demo) -> None:
     _, out = demo
     for name in ("fig2", "fig3", "fig4"):
         png = out / f"{name}.png"
@@ -86,7 +86,7 @@ def test_the_bounds_fail_when_adaptation_is_broken(monkeypatch: pytest.MonkeyPat
 
     original = experiments.SlotineLiController
 
-    def no_adaptation(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
+    def no_adaptation(*args, **kwargs):
         kwargs["adapt"] = False
         return original(*args, **kwargs)
 
@@ -100,11 +100,13 @@ def test_the_bounds_fail_when_the_regressor_is_broken(monkeypatch: pytest.Monkey
     """A Coulomb column with the wrong sign must violate fig4's 10 % bound."""
     original = ModelStructure.axis_columns_into
 
-    def broken(self, q, dq, ddq_r, out):  # noqa: ANN001, ANN202
+    def broken(self, q, dq, ddq_r, out):
         original(self, q, dq, ddq_r, out)
         out[1] *= -1.0  # Coulomb column of every axis
 
     monkeypatch.setattr(ModelStructure, "axis_columns_into", broken)
     s = fig4_failure(replace(PaperSetup()), duration=12.0).summary
-    assert not abs(s["coulomb_hat_after"] - s["coulomb_true_after"]) <= 0.1 * s["coulomb_true_after"]
+    assert (
+        not abs(s["coulomb_hat_after"] - s["coulomb_true_after"]) <= 0.1 * s["coulomb_true_after"]
+    )
     assert np.isfinite(s["coulomb_hat_after"])

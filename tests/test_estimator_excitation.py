@@ -44,7 +44,9 @@ def test_standstill_and_one_way_motion_are_not_excited() -> None:
     e_still = excitation(still, 0.01, 2.0, reference=ref)[-1]
     for name in ("inertia", "coulomb", "sqrt", "viscous"):
         assert e_still[S.index(name, "x")] < 1e-6
-    one_way = _regressor(0.1 + 0.3 * t[:, None] * np.ones(2), np.full_like(q, 0.3), np.zeros_like(q))
+    one_way = _regressor(
+        0.1 + 0.3 * t[:, None] * np.ones(2), np.full_like(q, 0.3), np.zeros_like(q)
+    )
     e_one = excitation(one_way, 0.01, 2.0, reference=ref)[-1]
     assert e_one[S.index("coulomb", "y")] < 1e-3 and e_one[S.index("viscous", "y")] < 1e-3
     assert e_one[S.index("periodic_sin", "y")] > 0.5  # moving along q still shows the periodic term

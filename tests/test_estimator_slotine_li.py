@@ -8,7 +8,13 @@ import pytest
 from api.scenario import ControllerConfig, Scenario, run_scenario
 from api.truth import friction_curve_error, nominal_theta
 from estimator.regressor import ModelStructure
-from estimator.slotine_li import SlotineLiController, SlotineLiGains, default_gains, physical_bounds, task_gains
+from estimator.slotine_li import (
+    SlotineLiController,
+    SlotineLiGains,
+    default_gains,
+    physical_bounds,
+    task_gains,
+)
 from plant.model import two_link_arm
 from plant.trajectories import Circle, MultiSine
 
@@ -18,10 +24,16 @@ ONE_AXIS = ModelStructure(axis_names=("x",), spatial_frequency=(50.0,))
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"k_v": [[1.0, 2.0], [2.0, 1.0]]}, r"k_v must be positive definite \(seed section 3.5\), got smallest eigenvalue -1"),
+        (
+            {"k_v": [[1.0, 2.0], [2.0, 1.0]]},
+            r"k_v must be positive definite \(seed section 3.5\), got smallest eigenvalue -1",
+        ),
         ({"lam": -3.0}, r"lam must be positive definite .* smallest eigenvalue -3"),
         ({"k_v": [[1.0, 0.5], [0.0, 1.0]]}, "k_v must be symmetric"),
-        ({"gamma_inv": np.diag([1.0] * 11 + [0.0])}, "gamma_inv must be positive definite .* smallest eigenvalue 0"),
+        (
+            {"gamma_inv": np.diag([1.0] * 11 + [0.0])},
+            "gamma_inv must be positive definite .* smallest eigenvalue 0",
+        ),
         ({"k_v": [1.0, 2.0, 3.0]}, r"k_v as a diagonal must have shape \(2,\)"),
     ],
 )
@@ -33,7 +45,9 @@ def test_gains_must_be_symmetric_positive_definite(kwargs: dict, match: str) -> 
 
 def test_controller_checks_dimensions() -> None:
     gains = default_gains(ModelStructure())
-    with pytest.raises(ValueError, match="gains are for n_dof=2, n_params=12; the model has n_dof=1, n_params=6"):
+    with pytest.raises(
+        ValueError, match="gains are for n_dof=2, n_params=12; the model has n_dof=1, n_params=6"
+    ):
         SlotineLiController(ONE_AXIS, gains, dt=1e-3, theta0=np.zeros(6))
     with pytest.raises(ValueError, match=r"theta0 must have shape \(12,\)"):
         SlotineLiController(ModelStructure(), gains, dt=1e-3, theta0=np.zeros(5))
@@ -80,7 +94,10 @@ def test_batched_controller_equals_one_controller_per_run() -> None:
     for gains in (default_gains(s, k_v=[300.0, 100.0]), _circle_gains(s)):
         theta0 = rng.uniform(0, 5, (4, 12))
         batch = SlotineLiController(s, gains, dt=1e-3, theta0=theta0, bounds="physical")
-        singles = [SlotineLiController(s, gains, dt=1e-3, theta0=theta0[i], bounds="physical") for i in range(4)]
+        singles = [
+            SlotineLiController(s, gains, dt=1e-3, theta0=theta0[i], bounds="physical")
+            for i in range(4)
+        ]
         for _ in range(20):
             q, dq = rng.normal(size=(4, 2)), rng.normal(size=(4, 2))
             target = rng.normal(size=(3, 2))
@@ -117,7 +134,9 @@ def test_projection_keeps_estimates_physical() -> None:
     rng = np.random.default_rng(3)
     moved = np.zeros(12, dtype=bool)
     for _ in range(300):  # adversarial inputs that push every estimate around
-        out = ctl.step(0.0, rng.normal(size=(8, 2)), rng.normal(size=(8, 2)), *rng.normal(size=(3, 2)))
+        out = ctl.step(
+            0.0, rng.normal(size=(8, 2)), rng.normal(size=(8, 2)), *rng.normal(size=(3, 2))
+        )
         assert np.all(out.theta_hat >= lower - 1e-12)
         moved |= np.any(out.theta_hat != 0, axis=0)
     assert moved.all()
@@ -139,7 +158,12 @@ def test_adaptation_converges_under_persistent_excitation() -> None:
     Measured: inertia within 0.7 %, Coulomb 10 %, viscous 10 %, periodic 9 %, friction
     curve 1.1 %, RMS error 15x smaller in the last quarter than in the first.
     """
-    sc = Scenario(trajectory=MultiSine(), controller=ControllerConfig(initial="zero"), duration=30.0, log_every=10)
+    sc = Scenario(
+        trajectory=MultiSine(),
+        controller=ControllerConfig(initial="zero"),
+        duration=30.0,
+        log_every=10,
+    )
     res = run_scenario(sc)
     s = sc.structure()
     theta_nom, _ = nominal_theta(sc.plant, s, sc.trajectory, duration=30.0)
@@ -167,14 +191,18 @@ def test_adaptive_control_of_the_two_link_arm() -> None:
     sc = Scenario(
         plant=two_link_arm(),
         trajectory=MultiSine(center=(0.3, 0.8), amplitude=(0.6, 0.6)),
-        controller=ControllerConfig(initial="zero", k_v=(20.0, 20.0), lam=20.0, adaptation_rate=1.0),
+        controller=ControllerConfig(
+            initial="zero", k_v=(20.0, 20.0), lam=20.0, adaptation_rate=1.0
+        ),
         duration=20.0,
         log_every=10,
     )
     res = run_scenario(sc)
     s = sc.structure()
     theta_nom, _ = nominal_theta(sc.plant, s, sc.trajectory, duration=20.0)
-    rel = dict(zip(s.param_labels, (res.sim.theta_hat[0, -1] - theta_nom) / np.abs(theta_nom), strict=True))
+    rel = dict(
+        zip(s.param_labels, (res.sim.theta_hat[0, -1] - theta_nom) / np.abs(theta_nom), strict=True)
+    )
     for name in ("link_inertia_1", "link_inertia_2", "link_coupling"):
         assert abs(rel[name]) < 0.15, name
     assert abs(rel["link_gravity_1"]) < 0.02 and abs(rel["link_gravity_2"]) < 0.02

@@ -22,7 +22,9 @@ def test_abrupt_wear_and_intermittent_at_their_times() -> None:
     faults = [
         AbruptFault(axis="y", parameter="coulomb", t_start=8.0, factor=2.0),
         GradualWear(axis="x", parameter="viscous", t_start=2.0, rate=0.5, t_end=6.0),
-        IntermittentFault(axis="x", parameter="coulomb_pos", t_start=1.0, period=2.0, duty=0.25, delta=3.0),
+        IntermittentFault(
+            axis="x", parameter="coulomb_pos", t_start=1.0, period=2.0, duty=0.25, delta=3.0
+        ),
     ]
     at = lambda t: apply_faults(p, faults, t)  # noqa: E731
     assert at(7.999).axis("y").coulomb_pos == 4.0
@@ -55,23 +57,36 @@ def test_vectorized_schedule_equals_the_pure_definition() -> None:
     p = xy_table()
     per_run = [
         [],
-        [AbruptFault(axis="y", parameter="coulomb", t_start=1.0, factor=2.0), AbruptFault(axis="y", parameter="coulomb", t_start=1.5, delta=1.0)],
+        [
+            AbruptFault(axis="y", parameter="coulomb", t_start=1.0, factor=2.0),
+            AbruptFault(axis="y", parameter="coulomb", t_start=1.5, delta=1.0),
+        ],
         [GradualWear(axis="x", parameter="periodic_sin", t_start=0.5, rate=0.2)],
-        [IntermittentFault(axis="x", parameter="viscous_neg", t_start=0.2, period=0.4, duty=0.5, factor=3.0)],
+        [
+            IntermittentFault(
+                axis="x", parameter="viscous_neg", t_start=0.2, period=0.4, duty=0.5, factor=3.0
+            )
+        ],
     ]
     schedule = FaultSchedule(per_run, p.axis_names)
     base = np.repeat(p.to_array()[:, None, :], len(per_run), axis=1)
     for t in np.linspace(0.0, 3.0, 61):
         got = schedule.apply(base, float(t))
         for run, faults in enumerate(per_run):
-            np.testing.assert_allclose(got[:, run, :], apply_faults(p, faults, float(t)).to_array(), rtol=1e-15, atol=0)
+            np.testing.assert_allclose(
+                got[:, run, :], apply_faults(p, faults, float(t)).to_array(), rtol=1e-15, atol=0
+            )
 
 
 def test_schedule_refuses_a_fault_that_makes_friction_negative() -> None:
-    schedule = FaultSchedule([[GradualWear(axis="y", parameter="coulomb", t_start=1.0, rate=-1.0)]], ("x", "y"))
+    schedule = FaultSchedule(
+        [[GradualWear(axis="y", parameter="coulomb", t_start=1.0, rate=-1.0)]], ("x", "y")
+    )
     base = xy_table().to_array()[:, None, :]
     schedule.validate(base, 4.0)  # 4 - 3 = 1 N at 4 s: fine
-    with pytest.raises(ValueError, match="run 0: fault wear on axis 'y' drives coulomb_pos to -1 at t = 6 s"):
+    with pytest.raises(
+        ValueError, match="run 0: fault wear on axis 'y' drives coulomb_pos to -1 at t = 6 s"
+    ):
         schedule.validate(base, 6.0)
 
 
@@ -80,7 +95,10 @@ def test_schedule_refuses_a_fault_that_makes_friction_negative() -> None:
     [
         ({"axis": "y", "parameter": "colomb", "t_start": 1.0}, "unknown plant parameter 'colomb'"),
         ({"axis": "y", "parameter": "coulomb", "t_start": -1.0}, "t_start must be finite and >= 0"),
-        ({"axis": "y", "parameter": "coulomb", "t_start": 1.0, "factor": -2.0}, "factor must be finite and >= 0"),
+        (
+            {"axis": "y", "parameter": "coulomb", "t_start": 1.0, "factor": -2.0},
+            "factor must be finite and >= 0",
+        ),
     ],
 )
 def test_bad_faults_are_refused(kwargs: dict, match: str) -> None:
@@ -88,10 +106,11 @@ def test_bad_faults_are_refused(kwargs: dict, match: str) -> None:
         AbruptFault(**kwargs)
 
 
-def test_toml_round_trip_and_errors(tmp_path) -> None:  # noqa: ANN001
+def test_toml_round_trip_and_errors(tmp_path) -> None:
     path = tmp_path / "faults.toml"
     path.write_text(
-        '[[fault]]\nkind = "abrupt"\naxis = "y"\nparameter = "coulomb"\nt_start = 8.0\nfactor = 2.0\n'
+        '[[fault]]\nkind = "abrupt"\naxis = "y"\nparameter = "coulomb"\n'
+        "t_start = 8.0\nfactor = 2.0\n"
         '[[fault]]\nkind = "wear"\naxis = "x"\nparameter = "viscous"\nt_start = 0.0\nrate = 0.5\n'
     )
     faults = load_faults(path)
@@ -99,9 +118,18 @@ def test_toml_round_trip_and_errors(tmp_path) -> None:  # noqa: ANN001
         AbruptFault(axis="y", parameter="coulomb", t_start=8.0, factor=2.0),
         GradualWear(axis="x", parameter="viscous", t_start=0.0, rate=0.5),
     )
-    assert fault_to_mapping(faults[1]) == {"kind": "wear", "axis": "x", "parameter": "viscous", "t_start": 0.0, "rate": 0.5}
+    assert fault_to_mapping(faults[1]) == {
+        "kind": "wear",
+        "axis": "x",
+        "parameter": "viscous",
+        "t_start": 0.0,
+        "rate": 0.5,
+    }
     bad = tmp_path / "bad.toml"
-    bad.write_text('[[fault]]\nkind = "abrupt"\naxis = "y"\nparameter = "coulomb"\nt_start = 1.0\nfactr = 2.0\n')
+    bad.write_text(
+        '[[fault]]\nkind = "abrupt"\naxis = "y"\nparameter = "coulomb"\n'
+        "t_start = 1.0\nfactr = 2.0\n"
+    )
     with pytest.raises(ValueError, match=r"bad.toml: fault 1: .*factr"):
         load_faults(bad)
     bad.write_text('[[fault]]\nkind = "broken"\n')

@@ -67,13 +67,22 @@ def test_xy_table_mass_matrix_carries_the_y_slide() -> None:
     p = xy_table()
     m = mass_matrix(p, np.zeros(2))
     x, y = p.axes
-    np.testing.assert_allclose(m, np.diag([x.mass + y.mass + x.rotor_inertia, y.mass + y.rotor_inertia]), rtol=0, atol=0)
+    np.testing.assert_allclose(
+        m, np.diag([x.mass + y.mass + x.rotor_inertia, y.mass + y.rotor_inertia]), rtol=0, atol=0
+    )
 
 
 def test_friction_force_hand_computed() -> None:
-    # one axis with every term: F = sgn(v) [Fc + Fs e^{-|v|/vs} + Fsat (1 - e^{-|v|/vsat}) + a sqrt|v| + b |v|]
+    # one axis with every term:
+    # F = sgn(v) [Fc + Fs e^{-|v|/vs} + Fsat (1 - e^{-|v|/vsat}) + a sqrt|v| + b |v|]
     a = AxisParams.symmetric(
-        coulomb=2.0, stribeck=1.0, stribeck_velocity=0.01, saturating=3.0, saturating_velocity=0.1, sqrt=4.0, viscous=5.0
+        coulomb=2.0,
+        stribeck=1.0,
+        stribeck_velocity=0.01,
+        saturating=3.0,
+        saturating_velocity=0.1,
+        sqrt=4.0,
+        viscous=5.0,
     )
     p = PlantParams(mechanism="independent", axis_names=("x",), axes=(a,))
     v = 0.05
@@ -104,7 +113,17 @@ def test_arm_inverse_dynamics_matches_lagrange_by_finite_differences() -> None:
     from plant.model import potential_energy
 
     arm = two_link_arm()
-    axes = tuple(replace(a, **{n: 0.0 for n in AXIS_FIELDS if n.startswith(("coulomb", "viscous", "periodic_s", "periodic_c"))}) for a in arm.axes)
+    axes = tuple(
+        replace(
+            a,
+            **{
+                n: 0.0
+                for n in AXIS_FIELDS
+                if n.startswith(("coulomb", "viscous", "periodic_s", "periodic_c"))
+            },
+        )
+        for a in arm.axes
+    )
     arm = replace(arm, axes=axes)
     q, dq, ddq = np.array([0.4, -0.7]), np.array([1.3, -0.6]), np.array([0.5, 2.0])
     h = 1e-4  # nested central differences: truncation and rounding both ~1e-8

@@ -28,12 +28,16 @@ class PD:
     def __init__(self, kp: float, kd: float) -> None:
         self.kp, self.kd = kp, kd
 
-    def step(self, t, q, dq, q_d, dq_d, ddq_d):  # noqa: ANN001, ANN201
+    def step(self, t, q, dq, q_d, dq_d, ddq_d):
         return type("Step", (), {"f": self.kp * (q_d - q) + self.kd * (dq_d - dq)})()
 
 
 def frictionless(params: PlantParams) -> PlantParams:
-    zero = {n: 0.0 for n in AXIS_FIELDS if n.startswith(("coulomb", "viscous", "sqrt", "periodic_s", "periodic_c"))}
+    zero = {
+        n: 0.0
+        for n in AXIS_FIELDS
+        if n.startswith(("coulomb", "viscous", "sqrt", "periodic_s", "periodic_c"))
+    }
     return replace(params, axes=tuple(replace(a, **zero) for a in params.axes))
 
 
@@ -43,7 +47,8 @@ def test_one_step_equals_hand_computed_numbers() -> None:
     sim = PlantSim(p, n_substeps=1, dt=1e-3)
     sim.advance(np.array([[20.0, 2.0]]))
     # x: m = 10 + 3 + 0.8; at q = 0 the periodic force is A_cos = 0.5 N; Coulomb 8 N is overcome:
-    # v = h (20 - 0.5 - 8) / 13.8.   y: 2 N < 4 N + periodic (-0.8 N) -> 2.8 N ... sticks? |2 + 0.8| < 4: stays.
+    # v = h (20 - 0.5 - 8) / 13.8.  y: the periodic force at q = 0 is A_cos = -0.8 N, so
+    # |2 + 0.8| = 2.8 N < 4 N static friction: y stays at rest.
     m_x = x.mass + y.mass + x.rotor_inertia
     v_x = 1e-3 * (20.0 - 0.5 - 8.0) / m_x
     st = sim.state
@@ -63,7 +68,7 @@ def test_static_friction_holds_below_breakaway_exactly() -> None:
 class Zero:
     """No input at all."""
 
-    def step(self, t, q, dq, q_d, dq_d, ddq_d):  # noqa: ANN001, ANN201
+    def step(self, t, q, dq, q_d, dq_d, ddq_d):
         return type("Step", (), {"f": np.zeros_like(q)})()
 
 
@@ -72,7 +77,7 @@ class Hold:
 
     n_dof = 2
 
-    def sample(self, t: np.ndarray):  # noqa: ANN201
+    def sample(self, t: np.ndarray):
         z = np.zeros((t.size, 2))
         return z, z, z
 
@@ -112,7 +117,11 @@ def test_batch_equals_run_by_run() -> None:
     p = xy_table()
     circle = Circle()
     q0 = circle.sample(np.zeros(1))[0][0]
-    faults = [[], [AbruptFault(axis="y", parameter="coulomb", t_start=0.5, factor=2.0)], [AbruptFault(axis="x", parameter="viscous", t_start=0.2, delta=5.0)]]
+    faults = [
+        [],
+        [AbruptFault(axis="y", parameter="coulomb", t_start=0.5, factor=2.0)],
+        [AbruptFault(axis="x", parameter="viscous", t_start=0.2, delta=5.0)],
+    ]
     batch = simulate(PlantSim(p, n_runs=3, q0=q0, faults=faults), PD(4000.0, 300.0), circle, 1.0)
     for run, f in enumerate(faults):
         single = simulate(PlantSim(p, q0=q0, faults=f), PD(4000.0, 300.0), circle, 1.0)
@@ -127,7 +136,9 @@ def test_substeps_converge() -> None:
     q0, dq0 = (a[0] for a in circle.sample(np.zeros(1))[:2])
     err = {}
     for n_sub in (2, 32):
-        res = simulate(PlantSim(p, q0=q0, dq0=dq0, n_substeps=n_sub), PD(4000.0, 300.0), circle, 2.0)
+        res = simulate(
+            PlantSim(p, q0=q0, dq0=dq0, n_substeps=n_sub), PD(4000.0, 300.0), circle, 2.0
+        )
         err[n_sub] = res.error()[0]
     rms = {k: float(np.sqrt((v**2).mean())) for k, v in err.items()}
     assert abs(rms[2] - rms[32]) / rms[32] < 0.005
@@ -161,8 +172,16 @@ def test_noise_is_seeded() -> None:
 
 def test_compliant_transmission_resonates_near_the_predicted_frequency() -> None:
     """Free motor-load oscillation of the belt: omega = sqrt(k (1/b + 1/m))."""
-    p = frictionless(xy_table_realistic(encoder_resolution_x=0.0, encoder_resolution_y=0.0, force_noise_x=0.0,
-                                        force_noise_y=0.0, damping_x=0.0, damping_y=0.0))
+    p = frictionless(
+        xy_table_realistic(
+            encoder_resolution_x=0.0,
+            encoder_resolution_y=0.0,
+            force_noise_x=0.0,
+            force_noise_y=0.0,
+            damping_x=0.0,
+            damping_y=0.0,
+        )
+    )
     sim = PlantSim(p, n_substeps=16)
     sim._theta = sim._theta + np.array([[1e-5, 0.0]])  # stretch the x belt by 10 um
     log = []
@@ -184,7 +203,11 @@ def test_too_long_substep_is_refused_with_the_limit() -> None:
 
 @pytest.mark.parametrize(
     ("kwargs", "match"),
-    [({"dt": 0.0}, "dt must be > 0"), ({"n_substeps": 0}, "n_substeps must be an integer >= 1"), ({"q0": [np.nan, 0.0]}, "q0 must be finite")],
+    [
+        ({"dt": 0.0}, "dt must be > 0"),
+        ({"n_substeps": 0}, "n_substeps must be an integer >= 1"),
+        ({"q0": [np.nan, 0.0]}, "q0 must be finite"),
+    ],
 )
 def test_bad_simulator_arguments(kwargs: dict, match: str) -> None:
     with pytest.raises(ValueError, match=match):
@@ -194,12 +217,16 @@ def test_bad_simulator_arguments(kwargs: dict, match: str) -> None:
 def test_divergence_stops_with_time_run_and_axis() -> None:
     circle = Circle()
     sim = PlantSim(xy_table(), n_runs=2, q0=circle.sample(np.zeros(1))[0][0])
-    with pytest.raises(SimulationDiverged, match=r"diverged at t = [\d.]+ s in run \d, axis '[xy]'"):
+    with pytest.raises(
+        SimulationDiverged, match=r"diverged at t = [\d.]+ s in run \d, axis '[xy]'"
+    ):
         simulate(sim, PD(1e9, 1e7), circle, 1.0)
 
 
 def test_fault_changes_the_plant_at_its_time() -> None:
-    sim = PlantSim(xy_table(), faults=[AbruptFault(axis="y", parameter="coulomb", t_start=0.0105, factor=3.0)])
+    sim = PlantSim(
+        xy_table(), faults=[AbruptFault(axis="y", parameter="coulomb", t_start=0.0105, factor=3.0)]
+    )
     for _ in range(10):
         sim.advance(np.zeros((1, 2)))
     assert sim.true_params().axis("y").coulomb_pos == 4.0  # t = 0.010 s

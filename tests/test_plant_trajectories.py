@@ -8,8 +8,10 @@ import pytest
 from plant.trajectories import Circle, MultiSine, PointToPoint
 
 
-@pytest.mark.parametrize("trajectory", [Circle(), PointToPoint(), MultiSine(), Circle(radius=0.1, angular_velocity=-2.0)])
-def test_derivatives_match_finite_differences(trajectory) -> None:  # noqa: ANN001
+@pytest.mark.parametrize(
+    "trajectory", [Circle(), PointToPoint(), MultiSine(), Circle(radius=0.1, angular_velocity=-2.0)]
+)
+def test_derivatives_match_finite_differences(trajectory) -> None:
     t = np.linspace(0.05, 6.0, 4001)
     h = 1e-6
     q, dq, ddq = trajectory.sample(t)
@@ -45,7 +47,7 @@ def test_point_to_point_rests_at_waypoints() -> None:
         (lambda: MultiSine(frequencies=(0.0,)), "frequencies must be > 0"),
     ],
 )
-def test_bad_trajectories(factory, match: str) -> None:  # noqa: ANN001
+def test_bad_trajectories(factory, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         factory()
 
