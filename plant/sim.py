@@ -25,7 +25,8 @@ coupled arm the rule is applied per axis with (M^-1)_ii to find each axis' frict
 force, which then acts through the full M^-1: exact while the axes slide, a Jacobi
 approximation of the stick condition when one axis sticks while the other moves.
 Velocity-dependent friction beyond the static level is explicit, which needs
-h F_v / m < 1 (checked). A compliant transmission splits an axis into a motor inertia b and the load: b dv_m = f - F_t, with the transmission force
+h F_v / m < 1 (checked). A compliant transmission splits an axis into a motor
+inertia b and the load: b dv_m = f - F_t, with the transmission force
 F_t = k dz(theta - q, backlash) + c (v_m - v) (dz: dead zone of the backlash), also
 integrated symplectically, which needs h omega < 1 for its resonance omega (checked; the
 error names the number of sub-steps needed). Actuator lag is integrated exactly (first
