@@ -39,10 +39,13 @@
 3. **Identify each run** (:mod:`estimator.identify`, read in chunks, memory flat in
    the length): the batch estimate of the whole run and one estimate per window of
    ``window`` seconds (default 5 s). A run too short for one window contributes its
-   batch estimate instead. Runs are identified in parallel: worker processes on the
-   local cores by default (``workers``), or tasks on a Dask distributed cluster
-   (``scheduler``); the result does not depend on either (each run's arithmetic is
-   the same wherever it runs, and results are put in history order).
+   batch estimate instead; a run too short for any fit (fewer samples than the
+   filters' edge margins and one sample per parameter) is left out of the history
+   with a warning (an error if every run is). Runs are identified in parallel:
+   worker processes on the local cores by default (``workers``), or tasks on a Dask
+   distributed cluster (``scheduler``); the result does not depend on either (each
+   run's arithmetic is the same wherever it runs, and results are put in history
+   order).
 
    Excitation: every estimate's excitation is relative to the motion of the first
    run, its first ``reference_duration`` seconds (default 300 s): the reference
@@ -965,7 +968,8 @@ class RunEstimates:
         return {k: float(v) for k, v in zip(self.labels, self.theta, strict=True)}
 
 
-def _identify_task(task: _Task, progress: Callable[[int], None] | None = None) -> RunEstimates:
+def _identify_task(task: _Task,
+                   progress: Callable[[int], None] | None = None) -> RunEstimates | SkippedRun:
     """Read one recording in chunks and identify it (module-level: runs in workers)."""
     source = task.source
     try:
@@ -978,7 +982,7 @@ def _identify_task(task: _Task, progress: Callable[[int], None] | None = None) -
         raise ValueError(msg) from None
 
 
-def _identify(task: _Task, progress: Callable[[int], None] | None) -> RunEstimates:
+def _identify(task: _Task, progress: Callable[[int], None] | None) -> RunEstimates | SkippedRun:
     spec = task.plan.spec()
     units = dict(task.axis_units) if isinstance(task.axis_units, tuple) else task.axis_units
     stream: IdentificationStream | None = None
@@ -987,6 +991,7 @@ def _identify(task: _Task, progress: Callable[[int], None] | None) -> RunEstimat
     n = 0
     dt = math.nan
     names: tuple[str, ...] = ()
+    force_units: tuple[str, ...] = ()
     for chunk in _chunks(task.source, task.chunk_rows, units):
         if stream is None:
             names = chunk.axis_names
@@ -1002,8 +1007,9 @@ def _identify(task: _Task, progress: Callable[[int], None] | None) -> RunEstimat
                        f"{task.plan.axis_units} (analyse one machine per call)")
                 raise ValueError(msg)
             if chunk.n_samples < 2:
-                msg = "column 't': fewer than 2 samples, no sampling period"
-                raise ValueError(msg)
+                return SkippedRun(source=task.source, n_samples=chunk.n_samples,
+                                  reason="fewer than 2 samples: no sampling period")
+            force_units = tuple(chunk.force_units[i] for i in index)
             dt = chunk.dt
             t_first = float(chunk.t[0])
             stream = IdentificationStream(
@@ -1025,14 +1031,17 @@ def _identify(task: _Task, progress: Callable[[int], None] | None) -> RunEstimat
             progress(chunk.n_samples)
         if task.span is not None and t.size < chunk.n_samples:
             break
-    result = stream.finish()
+    try:
+        result = stream.finish()
+    except ValueError as exc:  # finish() refuses only a record too short for one fit
+        return SkippedRun(source=task.source, n_samples=n, reason=str(exc))
     b = result.batch
     w = result.windows
     empty = np.zeros((0, spec.n_params))
     return RunEstimates(
         source=task.source,
         labels=b.labels,
-        units=b.units,
+        units=_force_units(b.units, spec, force_units),
         axis_names=spec.axis_names,
         axis_units=task.plan.axis_units,
         t_first=t_first,
@@ -1055,6 +1064,40 @@ def _identify(task: _Task, progress: Callable[[int], None] | None) -> RunEstimat
     )
 
 
+_STANDARD_FORCE = {"m": "N", "rad": "N m"}
+
+
+def _force_units(units: tuple[str, ...], spec: RegressorSpec,
+                 force_units: tuple[str, ...]) -> tuple[str, ...]:
+    """Parameter units when a recording's force is not in N / N m (e.g. a current in A):
+    the force unit replaces N (N m) in each unit; inertias become <unit> s^2/m (s^2/rad)."""
+    axis_units = dict(zip(spec.axis_names, spec.axis_units, strict=True))
+    force = dict(zip(spec.axis_names, force_units, strict=True))
+    if all(force[a] == _STANDARD_FORCE[u] for a, u in axis_units.items()):
+        return units
+    out = []
+    for label, unit in zip(spec.param_labels, units, strict=True):
+        axis = next((a for a in spec.axis_names if label.endswith("_" + a)), None)
+        if axis is None or force[axis] == _STANDARD_FORCE[axis_units[axis]]:
+            out.append(unit)
+            continue
+        std, fu = _STANDARD_FORCE[axis_units[axis]], force[axis]
+        if unit.startswith("kg"):
+            out.append(f"{fu} s^2/{axis_units[axis]}")
+        else:
+            out.append(unit.replace(std, fu, 1))
+    return tuple(out)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class SkippedRun:
+    """A recording left out of the history: too short to identify."""
+
+    source: RecordingSource
+    n_samples: int
+    reason: str
+
+
 def _std(covariance: FloatArray) -> FloatArray:
     """Standard deviations from covariances (..., p, p); a negative diagonal (round-off
     in a nearly singular window) means no information: inf."""
@@ -1071,7 +1114,7 @@ def _default_workers() -> int:
 
 def _run_tasks(tasks: Sequence[_Task], *, scheduler: object, workers: int | None,
                progress: Callable[[float], None] | None,
-               rows: Sequence[int | None] | None = None) -> list[RunEstimates]:
+               rows: Sequence[int | None] | None = None) -> list[RunEstimates | SkippedRun]:
     """Identify every task; results in task order, whatever ran them."""
     if scheduler is not None:
         return _run_dask(tasks, scheduler, progress)
@@ -1096,7 +1139,7 @@ def _run_tasks(tasks: Sequence[_Task], *, scheduler: object, workers: int | None
         return out
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    results: list[RunEstimates | None] = [None] * len(tasks)
+    results: list[RunEstimates | SkippedRun | None] = [None] * len(tasks)
     with ProcessPoolExecutor(max_workers=min(n_workers, len(tasks))) as pool:
         futures = {pool.submit(_identify_task, task): k for k, task in enumerate(tasks)}
         n_done = 0
@@ -1114,7 +1157,7 @@ def _run_tasks(tasks: Sequence[_Task], *, scheduler: object, workers: int | None
 
 
 def _run_dask(tasks: Sequence[_Task], scheduler: object,
-              progress: Callable[[float], None] | None) -> list[RunEstimates]:
+              progress: Callable[[float], None] | None) -> list[RunEstimates | SkippedRun]:
     try:
         from dask.distributed import Client
     except ImportError as exc:
@@ -1132,7 +1175,7 @@ def _run_dask(tasks: Sequence[_Task], scheduler: object,
         client = scheduler
     try:
         futures = client.map(_identify_task, list(tasks), pure=False)
-        results: list[RunEstimates] = []
+        results: list[RunEstimates | SkippedRun] = []
         try:
             for fut in futures:  # in task order (the cluster runs them in parallel)
                 results.append(fut.result())
@@ -1242,7 +1285,10 @@ class AnalysisReport:
         The monitor's per-sample series (None when too few estimates).
     config : MachineConfig
     warnings : tuple of str
-        Non-fatal trouble met on the way (e.g. skipped non-finite estimates).
+        Non-fatal trouble met on the way (skipped runs, skipped non-finite estimates,
+        a baseline too short for the smallest change, ...).
+    skipped : tuple of SkippedRun
+        Recordings too short to identify, left out of the history.
     files : tuple of Path
         Files written (empty without ``out_dir``).
     """
@@ -1259,6 +1305,7 @@ class AnalysisReport:
     monitor_result: object
     config: MachineConfig
     warnings: tuple[str, ...] = ()
+    skipped: tuple[SkippedRun, ...] = ()
     files: tuple[Path, ...] = ()
     out_dir: Path | None = None
 
@@ -1304,6 +1351,8 @@ class AnalysisReport:
                 "axis_units": list(first.axis_units),
             },
             "settings": _clean(self.config.to_dict()),
+            "skipped_runs": [{"source": r.source.path, "n_samples": r.n_samples,
+                              "reason": r.reason} for r in self.skipped],
             "warnings": list(self.warnings),
             "files": [str(p) for p in self.files],
         }
@@ -1451,20 +1500,31 @@ def analyze(
                      reference=None if reference is None else tuple(float(x) for x in reference),
                      span=span)
 
-    # pass 1: excitation reference from the start of the first run
-    ref_run = _run_tasks([task(sources[0], reference=None, span=config.reference_duration,
-                               window=None)], scheduler=scheduler, workers=1, progress=None)[0]
-    reference = ref_run.reference
+    # pass 1: excitation reference from the start of the first run (long enough to fit)
+    reference = None
+    for source in sources:
+        ref_run = _run_tasks([task(source, reference=None, span=config.reference_duration,
+                                   window=None)], scheduler=scheduler, workers=1,
+                             progress=None)[0]
+        if isinstance(ref_run, RunEstimates):
+            reference = ref_run.reference
+            break
+    if reference is None:
+        msg = (f"no recording is long enough for identification; {sources[0].path}: "
+               f"{ref_run.reason}")
+        raise ValueError(msg)
     # pass 2: every run, windows and batch, against that reference
     rows = None
     local = scheduler is None and (n_runs == 1 or workers == 1)
     if local and progress is not None:
         rows = [_count_rows(s) for s in sources]
-    runs = _run_tasks(
+    results = _run_tasks(
         [task(s, reference=reference, span=None, window=config.window) for s in sources],
         scheduler=scheduler, workers=workers, rows=rows,
         progress=None if progress is None else (lambda d: progress(d, float(n_runs))),
     )
+    runs = [r for r in results if isinstance(r, RunEstimates)]
+    skipped = tuple(r for r in results if isinstance(r, SkippedRun))
     time_base, offsets = _place_runs(runs, config.window, ordering)
     table = _estimate_table(runs, offsets)
     baseline_n = _baseline_rows(table, runs, config)
@@ -1475,7 +1535,9 @@ def analyze(
         runs=tuple(runs), ordering=ordering, time_base=time_base, offsets=offsets,
         estimates=table, health=MappingProxyType(health), alarms=tuple(alarms),
         trends=MappingProxyType(trends), baseline=MappingProxyType(base_info),
-        monitor_result=result, config=config, warnings=tuple(notes),
+        monitor_result=result, config=config,
+        warnings=tuple(f"skipped {r.source.path}: {r.reason}" for r in skipped) + tuple(notes),
+        skipped=skipped,
     )
     if out_path is not None:
         files = _write_report(report, out_path, plots=plots)
@@ -1797,6 +1859,7 @@ __all__ = [
     "ModelConfig",
     "RecordingSource",
     "RunEstimates",
+    "SkippedRun",
     "analyze",
     "find_recordings",
     "load_machine_config",

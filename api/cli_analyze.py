@@ -177,8 +177,15 @@ def summary_text(report: object) -> str:
     worst = max(runs, key=lambda r: r["relative_error"] or 0.0)
     lines.append(f"Runs: {len(runs)}, relative force error of the batch fits up to "
                  f"{100 * (worst['relative_error'] or 0.0):.2f} % ({Path(worst['source']).name})")
+    skipped = doc.get("skipped_runs") or []
+    if skipped:
+        names = ", ".join(Path(r["source"]).name for r in skipped[:5])
+        more = f" and {len(skipped) - 5} more" if len(skipped) > 5 else ""
+        lines.append(f"Skipped {len(skipped)} recording(s) too short to identify: {names}{more} "
+                     "(reasons in report.json)")
     for w in doc["warnings"]:
-        lines.append(f"warning: {w}")
+        if not w.startswith("skipped "):
+            lines.append(f"warning: {w}")
     if doc["files"]:
         folder = Path(doc["files"][0]).parent
         lines.append(f"Report: {folder} (" + ", ".join(Path(f).name for f in doc["files"]) + ")")

@@ -410,10 +410,16 @@ def test_unreadable_recordings_name_the_file(tmp_path) -> None:
         analyze([tmp_path / "notes.txt"])
 
 
-def test_too_short_a_recording_names_the_file(tmp_path) -> None:
-    path = _synthetic(tmp_path / "tiny.csv", duration=0.2)
-    with pytest.raises(ValueError, match="tiny.csv: .*too short for identification"):
-        analyze([path], workers=1)
+def test_too_short_recordings_are_skipped_with_a_warning(tmp_path) -> None:
+    tiny = _synthetic(tmp_path / "tiny.csv", duration=0.2)
+    with pytest.raises(ValueError, match="no recording is long enough .*tiny.csv: .*too short"):
+        analyze([tiny], workers=1)
+    runs = [_synthetic(tmp_path / f"r{k}.parquet", seed=k) for k in range(2)]
+    r = analyze([runs[0], tiny, runs[1]], machine_config=FAST, workers=1)
+    assert [Path(x.source.path).name for x in r.runs] == ["r0.parquet", "r1.parquet"]
+    assert [Path(x.source.path).name for x in r.skipped] == ["tiny.csv"]
+    assert any(w.startswith(f"skipped {tiny}: ") for w in r.warnings)
+    assert r.to_json_dict()["skipped_runs"][0]["n_samples"] == 200
 
 
 def test_folder_without_recordings(tmp_path) -> None:
