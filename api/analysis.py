@@ -1633,6 +1633,10 @@ def _monitor(table: EstimateTable, runs: Sequence[RunEstimates], offsets: FloatA
                  f"{config.baseline_min_samples}" + (", whole runs" if len(runs) > 1 else "")),
     }
     notes: list[str] = []
+    if 2 * baseline_n > table.n_rows and baseline_n < table.n_rows:
+        notes.append(f"the baseline takes {baseline_n} of the {table.n_rows} estimates: a change "
+                     "in it cannot be detected (a shorter [identification] window gives more "
+                     "estimates)")
     if baseline_n >= table.n_rows:
         notes.append(f"the baseline takes all {table.n_rows} estimates: nothing is left to test "
                      f"(need more than {config.baseline_min_samples}; record longer or more "

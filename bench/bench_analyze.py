@@ -5,7 +5,8 @@ Prints measured figures only (no assertions):
 1. One long recording: `--hours` (default 1 h) at 1 kHz with 2 axes (3.6 million rows:
    t, q, v, f per axis), the force of the cartesian model (inertia, Coulomb, viscous
    friction per axis) plus 0.5 N noise on a 1 um encoder, with the Coulomb friction of
-   y raised by 50 % from the middle of the record. Written to a temporary Parquet
+   y raised by 50 % from 1 s after the middle of the record (inside a 5-s window, not
+   on a window boundary). Written to a temporary Parquet
    (or `--format csv`) file in pieces, then analysed `--repeats` times (default 3),
    each in a fresh process, exactly as the CLI does: found, probed, read in chunks
    (plant.recording.iter_recording), identified (excitation reference pass, then
@@ -172,11 +173,12 @@ def main(argv: list[str] | None = None) -> int:
         seconds = args.hours * 3600.0
         path = tmp / f"long.{args.format}"
         t0 = time.perf_counter()
-        n = synthesize(path, seconds, seed=2024, step_at=seconds / 2)
+        step_at = seconds / 2 + 1.0
+        n = synthesize(path, seconds, seed=2024, step_at=step_at)
         size_mb = path.stat().st_size / 2**20
         print(f"long recording: {n:,} rows x 2 axes ({args.hours:g} h at 1 kHz), "
               f"{args.format} {size_mb:.0f} MB (written in {time.perf_counter() - t0:.1f} s); "
-              f"Coulomb of y x{STEP_FACTOR:g} from t = {seconds / 2:g} s; {cores} usable cores")
+              f"Coulomb of y x{STEP_FACTOR:g} from t = {step_at:g} s; {cores} usable cores")
         runs = [_child([path], tmp / f"out{k}", None, traced=False) for k in range(args.repeats)]
         traced = _child([path], tmp / "out_traced", None, traced=True)
         walls = [r["wall"] for r in runs]
@@ -193,7 +195,7 @@ def main(argv: list[str] | None = None) -> int:
         alarm = last["alarm"]
         found = "no alarm on y" if alarm is None else (
             f"{alarm['kind']} of {alarm['parameter']}_{alarm['axis']}, onset error "
-            f"{alarm['onset'] - seconds / 2:+.2f} s, magnitude {alarm['magnitude']:.2f} N "
+            f"{alarm['onset'] - step_at:+.2f} s, magnitude {alarm['magnitude']:.2f} N "
             f"(true {THETA['y'][1] * (STEP_FACTOR - 1):.2f} N)")
         print(f"  {last['estimates']} estimates; status {last['status']}; {found}; "
               f"{last['n_alarms']} alarm(s) in all")
