@@ -13,9 +13,10 @@ it is simulated as 9 segments of 14 s in one batch, each started 2 s (one circle
 early and trimmed, so that the segments join on the periodic steady state (the jump
 at a join is one step's motion, checked).
 
-Measured here (seeded): wear onset 12.5 s after the middle of run 5 (where the ramp
-starts; tolerance one run, 86 400 s); break onset 1.0 s after 63 s with 2-s windows
-(tolerance one window, 2 s); break magnitude 4.03 N (true 4 N).
+Measured here (seeded): wear onset 7.4 s after the middle of run 5 (where the ramp
+starts; tolerance one run, 86 400 s), detected in run 7 (the second changed run);
+break onset 1.0 s after 63 s with 2-s windows (tolerance one window, 2 s), detected
+at the window holding the break; break magnitude 4.03 N (true 4 N).
 """
 
 from __future__ import annotations
@@ -146,7 +147,7 @@ def test_wear_across_runs_is_wear_of_x_viscous(wear_report) -> None:
     a = r.alarms[0]
     assert (a["axis"], a["parameter"], a["kind"], a["direction"]) == ("x", "viscous", "wear", "up")
     # the ramp starts at run 5 (factor 1.00) and reaches 1.04 at run 6; its middle is
-    # t = T0 + 5 days + 10 s. Measured error 12.5 s; tolerance one run interval.
+    # t = T0 + 5 days + 10 s. Measured error 7.4 s; tolerance one run interval.
     true_onset = T0_UNIX + WEAR_FROM * DAY + RUN / 2
     assert abs(a["onset"] - true_onset) < DAY
     assert a["run"].endswith(f"machine_{N_WEAR - WEAR_FROM:02d}.parquet")
