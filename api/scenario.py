@@ -42,11 +42,12 @@ from __future__ import annotations
 import math
 import tomllib
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
 
+from estimator.excitation import excitation, record_reference
 from estimator.regressor import ModelStructure
 from estimator.slotine_li import SlotineLiController, SlotineLiGains, task_gains
 from plant.faults import Fault, fault_from_mapping
@@ -295,10 +296,50 @@ class ScenarioResult:
     sim: SimResult
     param_labels: tuple[str, ...]
 
+    def regressor(self, run: int = 0) -> FloatArray:
+        """Y(q, dq, dq_r, ddq_r) the controller used, at the logged samples of `run`.
+
+        Shape (n_samples, n_dof, n_params); dq_r = dq_d + Lambda e and ddq_r = ddq_d +
+        Lambda de from the logged measurement and desired trajectory.
+        """
+        sim = self.sim
+        structure = self.scenario.structure()
+        lam = np.diag(
+            np.broadcast_to(np.asarray(self.scenario.controller.lam, float), (sim.q.shape[-1],))
+        )
+        q, v = sim.q[run], sim.v[run]
+        e, de = sim.q_ref[run] - q, sim.dq_ref[run] - v
+        return structure.regressor(q, v, sim.dq_ref[run] + e @ lam.T, sim.ddq_ref[run] + de @ lam.T)
+
+    def excitation(self, run: int = 0, *, window: float | None = None) -> FloatArray:
+        """Excitation of each parameter along `run`, (n_samples, n_params) in [0, 1].
+
+        The estimator's measure (:func:`estimator.excitation.excitation`) over a window
+        of 1 / adaptation_rate by default (the adaptation's memory), relative to the
+        task's own information (4 s of the desired trajectory), so that it reads 1 while
+        the machine moves as the task does and falls towards 0 when it stands still.
+        """
+        structure = self.scenario.structure()
+        if window is None:
+            window = 1.0 / self.scenario.controller.adaptation_rate
+        _, q, dq, ddq = task_states(self.scenario.trajectory, 4.0, self.sim.dt)
+        reference = record_reference(structure.regressor(q, dq, dq, ddq))
+        return excitation(self.regressor(run), self.sim.dt, window, reference=reference)
+
     def to_samples(self, run: int = 0):  # noqa: ANN201 (plant.recording.Samples)
-        """Run `run` as Samples in the recording format (estimates and truth as extras)."""
-        labels = self.param_labels if self.sim.theta_hat is not None else None
-        return self.sim.to_samples(run, labels)
+        """Run `run` as Samples in the recording format.
+
+        Extras: ``theta_hat_<label>`` (estimates), ``excitation_<label>`` (their
+        excitation, see :meth:`excitation`) and ``theta_true_<name>_<axis>`` (truth).
+        """
+        if self.sim.theta_hat is None:
+            return self.sim.to_samples(run, None)
+        samples = self.sim.to_samples(run, self.param_labels)
+        exc = self.excitation(run)
+        extra = dict(samples.extra)
+        for i, label in enumerate(self.param_labels):
+            extra[f"excitation_{label}"] = exc[:, i]
+        return replace(samples, extra=extra)
 
     def to_frame(self, run: int = 0):  # noqa: ANN201 (pandas.DataFrame)
         """Run `run` as a recording-format DataFrame."""

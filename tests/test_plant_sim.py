@@ -232,3 +232,61 @@ def test_fault_changes_the_plant_at_its_time() -> None:
     assert sim.true_params().axis("y").coulomb_pos == 4.0  # t = 0.010 s
     sim.advance(np.zeros((1, 2)))
     assert sim.true_params().axis("y").coulomb_pos == 12.0  # t = 0.011 s
+
+
+def _free_mass(**fields: float) -> PlantParams:
+    """One frictionless independent axis of 2 kg (rotor 0.5 kg) with extra fields."""
+    from plant.model import AxisParams
+
+    axis = AxisParams.symmetric(mass=2.0, rotor_inertia=0.5, coulomb=0.0, viscous=0.0, **fields)
+    return PlantParams(mechanism="independent", axis_names=("x",), axes=(axis,))
+
+
+def test_backlash_lets_the_motor_move_without_the_load() -> None:
+    p = _free_mass(stiffness=1e5, damping=0.0, backlash=2e-3)
+    sim = PlantSim(p, n_substeps=8)
+    for _ in range(20):  # 1 N on the 0.5 kg rotor: 0.4 mm in 20 ms, inside the 1 mm half-gap
+        sim.advance(np.array([[1.0]]))
+    s = sim.state
+    assert 3e-4 < s["q_motor"][0, 0] < 1e-3
+    assert s["q"][0, 0] == 0.0 and s["dq"][0, 0] == 0.0  # the load has not been touched
+    for _ in range(200):  # through the gap: now the load follows
+        sim.advance(np.array([[1.0]]))
+    assert sim.state["q"][0, 0] > 1e-3
+
+
+def test_actuator_lag_is_first_order() -> None:
+    """v(t) = (f/m) (t - tau (1 - exp(-t/tau))) for a step command through the lag."""
+    tau, f, m = 0.02, 5.0, 2.5
+    sim = PlantSim(_free_mass(actuator_lag=tau), n_substeps=4)
+    for _ in range(60):
+        sim.advance(np.array([[f]]))
+    t = 0.06
+    expected = f / m * (t - tau * (1 - np.exp(-t / tau)))
+    np.testing.assert_allclose(sim.state["dq"][0, 0], expected, rtol=0.01)
+
+
+def test_force_saturation_limits_the_applied_and_logged_force() -> None:
+    class Big:
+        def step(self, t, q, dq, q_d, dq_d, ddq_d):
+            return type("Step", (), {"f": np.full_like(q, 1e4)})()
+
+    class Still:
+        n_dof = 1
+
+        def sample(self, t: np.ndarray):
+            z = np.zeros((t.size, 1))
+            return z, z, z
+
+    res = simulate(PlantSim(_free_mass(force_limit=50.0)), Big(), Still(), 0.1)
+    np.testing.assert_array_equal(res.f, 50.0)
+    np.testing.assert_allclose(res.v[0, -1, 0], 50.0 / 2.5 * 0.099, rtol=1e-9)
+
+
+def test_offset_and_second_spatial_frequency_act_on_the_load() -> None:
+    w2 = 2 * np.pi / 0.05
+    p = _free_mass(offset=2.0, periodic2_sin=0.0, periodic2_cos=1.5, spatial_frequency_2=w2)
+    sim = PlantSim(p, n_substeps=1)
+    sim.advance(np.array([[0.0]]))
+    # at q = 0: load force = offset + A2_cos cos(0) = 3.5 N, opposing: v = -h 3.5 / 2.5
+    np.testing.assert_allclose(sim.state["dq"][0, 0], -1e-3 * 3.5 / 2.5, rtol=1e-12)
