@@ -367,6 +367,7 @@ class SlotineLiController:
             state["bounded_rows"] = (
                 slice(int(bounded[0]), int(bounded[-1]) + 1) if bounded.size else slice(0, 0)
             )
+            state["has_upper"] = bool(np.isfinite(state["upper_axis"]).any())
         return state
 
     def _theta_hat(self, state: dict[str, FloatArray]) -> FloatArray:
@@ -476,9 +477,23 @@ class SlotineLiController:
         gamma_inv = self.gains.gamma_inv
         step = self.dt * (gamma_inv @ yts)
         theta = state["theta"]
-        if self.bounds is not None:
+        if self.bounds is not None and self._leaves_box(state, step):
             self._project(theta, step, gamma_inv)
         theta += step
+
+    def _leaves_box(self, state: dict[str, FloatArray], step: FloatArray) -> bool:
+        """Whether theta + step leaves the box for any run (slices only, no copies)."""
+        n_mech = self._n_mech
+        rows = state["bounded_rows"]
+        new = state["axis"][rows] + self._axis_view(step[n_mech:])[rows]
+        out = bool(np.less(new, state["lower_axis"][rows]).any())
+        if not out and state["has_upper"]:
+            out = bool(np.greater(new, state["upper_axis"][rows]).any())
+        if not out and n_mech:
+            lower, upper = self.bounds  # type: ignore[misc]
+            mech = state["theta"][:n_mech] + step[:n_mech]
+            out = bool((mech < lower[:n_mech, None]).any() or (mech > upper[:n_mech, None]).any())
+        return out
 
     def _project(self, theta: FloatArray, step: FloatArray, gamma_inv: FloatArray) -> None:
         """Projection of the adaptation step onto the box in the Gamma metric (in place).
@@ -495,10 +510,6 @@ class SlotineLiController:
         """
         lower, upper = self.bounds  # type: ignore[misc]
         rows = self._bounded_labels
-        new = theta[rows] + step[rows]
-        leaving = (new < lower[rows, None]) | (new > upper[rows, None])
-        if not leaving.any():  # the usual case: one vectorized test per period
-            return
         # every bounded row in a fixed order (a projection can push another row out),
         # so that a run's result does not depend on the other runs of the batch
         for i in rows:

@@ -263,7 +263,8 @@ class PlantSim:
             n: bool(np.any(p[n + "_pos"] != 0) or np.any(p[n + "_neg"] != 0))
             for n in ("stribeck", "saturating", "sqrt", "periodic_sin", "periodic_cos")
         }
-        self._has["periodic"] = self._has.pop("periodic_sin") or self._has.pop("periodic_cos")
+        has_sin, has_cos = self._has.pop("periodic_sin"), self._has.pop("periodic_cos")
+        self._has["periodic"] = has_sin or has_cos
         self._has["periodic2"] = bool(
             np.any(p["periodic2_sin"] != 0) or np.any(p["periodic2_cos"] != 0)
         )
@@ -723,7 +724,8 @@ def simulate(
     if sim._has["limit"]:
         lim = sim._p["force_limit"][:, None, :]
         f_log = np.clip(f_log, -lim, lim)
-    rep = lambda a: np.broadcast_to(a[log_idx][None], shape).copy()  # noqa: E731
+    # every run follows the same trajectory: one copy, seen by each run (read-only view)
+    rep = lambda a: np.broadcast_to(a[log_idx][None], shape)  # noqa: E731
     return SimResult(
         t=t_grid[log_idx].copy(),
         q=q_log,
