@@ -46,12 +46,14 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from estimator.excitation import excitation, record_reference
 from estimator.regressor import ModelStructure
 from estimator.slotine_li import SlotineLiController, SlotineLiGains, task_gains
 from plant.faults import Fault, fault_from_mapping
-from plant.model import PlantParams, _with_overrides, two_link_arm, xy_table, xy_table_realistic
+from plant.model import PlantParams, two_link_arm, with_overrides, xy_table, xy_table_realistic
+from plant.recording import Samples
 from plant.sim import PlantSim, SimResult, Trajectory, simulate
 from plant.trajectories import Circle, MultiSine, PointToPoint
 
@@ -184,7 +186,7 @@ def scenario_from_mapping(data: Mapping[str, object], *, where: str = "scenario"
         msg = f"{where}: [plant] unknown key(s) {sorted(plant_t)}; known: preset, overrides"
         raise ValueError(msg)
     try:
-        plant = _with_overrides(
+        plant = with_overrides(
             PLANT_PRESETS[str(preset)](), {k: float(v) for k, v in dict(overrides).items()}
         )
     except (TypeError, ValueError) as exc:
@@ -326,7 +328,7 @@ class ScenarioResult:
         reference = record_reference(structure.regressor(q, dq, dq, ddq))
         return excitation(self.regressor(run), self.sim.dt, window, reference=reference)
 
-    def to_samples(self, run: int = 0):  # noqa: ANN201 (plant.recording.Samples)
+    def to_samples(self, run: int = 0) -> Samples:
         """Run `run` as Samples in the recording format.
 
         Extras: ``theta_hat_<label>`` (estimates), ``excitation_<label>`` (their
@@ -341,7 +343,7 @@ class ScenarioResult:
             extra[f"excitation_{label}"] = exc[:, i]
         return replace(samples, extra=extra)
 
-    def to_frame(self, run: int = 0):  # noqa: ANN201 (pandas.DataFrame)
+    def to_frame(self, run: int = 0) -> pd.DataFrame:
         """Run `run` as a recording-format DataFrame."""
         return self.to_samples(run).to_frame()
 

@@ -27,6 +27,7 @@ from .model import (
     potential_energy,
     resolve_parameter,
     two_link_arm,
+    with_overrides,
     xy_table,
     xy_table_realistic,
 )
@@ -80,6 +81,7 @@ __all__ = [
     "schunk_measurements",
     "simulate",
     "two_link_arm",
+    "with_overrides",
     "write_recording",
     "xy_table",
     "xy_table_realistic",

@@ -299,7 +299,7 @@ def xy_table(**overrides: float) -> PlantParams:
         mass=3.0, rotor_inertia=0.33, coulomb=4.0, sqrt=2.0, viscous=12.0,
         periodic_sin=0.6, periodic_cos=-0.8,
     )  # fmt: skip
-    return _with_overrides(
+    return with_overrides(
         PlantParams(mechanism="xy_table", axis_names=("x", "y"), axes=(x, y)), overrides
     )
 
@@ -329,7 +329,7 @@ def xy_table_realistic(**overrides: float) -> PlantParams:
             encoder_resolution=1e-6,
             force_noise=0.2,
         )
-    return _with_overrides(out, overrides)
+    return with_overrides(out, overrides)
 
 
 def two_link_arm(**overrides: float) -> PlantParams:
@@ -353,10 +353,17 @@ def two_link_arm(**overrides: float) -> PlantParams:
     arm = PlantParams(
         mechanism="two_link_arm", axis_names=("j1", "j2"), axes=(j1, j2), gravity=9.81
     )
-    return _with_overrides(arm, overrides)
+    return with_overrides(arm, overrides)
 
 
-def _with_overrides(params: PlantParams, overrides: dict[str, float]) -> PlantParams:
+def with_overrides(params: PlantParams, overrides: dict[str, float]) -> PlantParams:
+    """A copy of `params` with ``<field>_<axis>`` overrides (symmetric aliases allowed).
+
+    Examples
+    --------
+    >>> with_overrides(xy_table(), {"viscous_x": 25.0}).axis("x").viscous_neg
+    25.0
+    """
     for key, value in overrides.items():
         head, _, axis = key.rpartition("_")
         if not head or axis not in params.axis_names:
