@@ -1171,7 +1171,10 @@ def run_campaign(spec: CampaignSpec | None = None, *, workers: int | None = None
         if progress is not None:
             progress(float(k), total)
 
-    theta0 = converged_theta(spec, conv_report)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        theta0 = converged_theta(spec, conv_report)
+    parent_warnings = tuple(dict.fromkeys(f"converging pre-run: {w.message}" for w in caught))
     seeds = _seeds(spec)[2:]
     tasks = [
         _BatchTask(spec=spec, batch=b, plans=tuple(p for p in plans if p.batch == b),
@@ -1205,18 +1208,19 @@ def run_campaign(spec: CampaignSpec | None = None, *, workers: int | None = None
                     done[futures[f]] = per_batch
                 if progress is not None:
                     progress(float(n_conv + sum(done)), total)
-    return _assemble(spec, plans, theta0, outputs)
+    return _assemble(spec, plans, theta0, outputs, parent_warnings)
 
 
 def _assemble(spec: CampaignSpec, plans: tuple[RunPlan, ...], theta0: FloatArray,
-              outputs: Mapping[int, tuple[_BatchOutput, _MonitorOutput]]) -> CampaignResult:
+              outputs: Mapping[int, tuple[_BatchOutput, _MonitorOutput]],
+              parent_warnings: tuple[str, ...] = ()) -> CampaignResult:
     labels = spec.scenario.structure().param_labels
     n = len(plans)
     first = outputs[0][0]
     theta = np.empty((n,) + first.theta.shape[1:])
     rows: list[dict[str, object] | None] = [None] * n
     alarms: list[tuple[dict[str, object], ...]] = [()] * n
-    messages: list[str] = []
+    messages: list[str] = list(parent_warnings)
     for b in range(spec.batches):
         sim_out, mon_out = outputs[b]
         for j, run in enumerate(sim_out.runs):
