@@ -101,20 +101,27 @@ The campaign's ``[monitor]`` defaults differ from the monitor's in three places:
   determined right, with 2 false alarms in 13.9 h; 1 s bins: 18 % and 93 %, none;
   2 s bins: 1.4 % and 99.8 %, none.
 * ``false_alarm_hours = 10``: a rate that the campaign's exposure (13.9 h) can test.
-* ``max_order = 3``: :func:`monitor.reference.whiten` raises ValueError on a series
-  shorter than the AR order minus one, which the monitor reaches when an old wear
-  alarm is re-detected right after a clear (a window of 3 samples against an order 4
-  or 5, the orders the BIC picks for the Coulomb channels of a 33-minute baseline).
-  With the error patched out, orders up to 5 change the classification accuracy by
-  0.2 points and the false alarms by none (measured, 2 s bins).
+* ``max_order = 3``: :func:`monitor.reference.whiten` raises ValueError on a series of
+  3 or more samples that is shorter than the AR order, which the monitor reaches when
+  an old wear alarm is re-detected right after a clear (a window of 3 samples against
+  an order 4 or 5, the orders the BIC picks for the Coulomb channels of a 33-minute
+  baseline). With the error patched out, orders up to 5 change the classification
+  accuracy by 0.2 points and the false alarms by none (measured, 2 s bins).
+
+A baseline whose CUSUM design has threshold 0 (the drift alone meets the false-alarm
+target: a smallest change of very many long-run stds) is refused with a message
+naming the channel; monitor.Cusum would refuse it deep inside the replay.
 
 Scoring
 -------
 Per run (the results table, :meth:`CampaignResult.to_frame`):
 
-* a false alarm is an alarm raised before the onset (every alarm of a healthy run);
-* detected: an alarm raised at or after the onset; ``delay`` = first such detection
-  time - onset [s];
+* an alarm is announced when its bin closes, at the bin's last sample (the bin's
+  mean time ``detected_at`` plus half its span): that is when a monitor fed in real
+  time could raise it;
+* a false alarm is an alarm announced before the onset (every alarm of a healthy run);
+* detected: an alarm announced at or after the onset; ``delay`` = first such
+  announcement - onset [s];
 * determination: among the alarms raised after the onset, the one with the largest
   standardized change |value_after - value_before| / sigma_lr (sigma_lr the
   channel's baseline long-run std) names the axis and parameter (a change that moves
@@ -173,9 +180,9 @@ def _default_scenario() -> Scenario:
 
 
 def _default_monitor() -> MonitorSettings:
-    # max_order = 3: monitor.reference.whiten fails on a window shorter than the AR
-    # order minus one (an old wear alarm re-detected right after a clear); see the
-    # module docstring, "Monitoring".
+    # max_order = 3: monitor.reference.whiten fails on a window of 3 or more samples
+    # shorter than the AR order (an old wear alarm re-detected right after a clear);
+    # see the module docstring, "Monitoring".
     return MonitorSettings(sample_period=2.0, false_alarm_hours=10.0, min_change=0.1,
                            max_order=3)
 
@@ -299,6 +306,11 @@ class CampaignSpec:
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 msg = f"{name} must be >= 0 {unit}, got {value!r}"
                 raise ValueError(msg)
+        unwatched = [p for p in self.parameters if p not in self.monitor.parameters]
+        if unwatched:
+            msg = (f"parameters {unwatched} are not watched by the monitor "
+                   f"([monitor] parameters = {list(self.monitor.parameters)})")
+            raise ValueError(msg)
         onset = tuple(float(v) for v in self.onset)
         if len(onset) != 2 or not (self.monitor_from < onset[0] <= onset[1] < sc.duration):
             msg = (f"onset must be [low, high] [s] with monitor_from ({self.monitor_from:g}) < "
@@ -839,6 +851,7 @@ def _monitor_batch(task: _MonitorTask, report: Callable[[int], None] | None) -> 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         base = batch_baseline(t, theta_ref, task.labels, exc, settings)
+        _check_designs(base, settings)
         rows, alarms = [], []
         for i, plan in enumerate(task.plans):
             res = replay_monitor(t, theta[i], task.labels, excitation=exc,
@@ -852,6 +865,23 @@ def _monitor_batch(task: _MonitorTask, report: Callable[[int], None] | None) -> 
     summary = _baseline_summary(base, task.spec, task.theta_reference.shape[0])
     return _MonitorOutput(rows=tuple(rows), alarms=tuple(alarms), baseline=summary,
                           warnings=messages)
+
+
+def _check_designs(base: Baseline, settings: MonitorSettings) -> None:
+    """Refuse a baseline whose CUSUM the monitor cannot run (threshold 0).
+
+    monitor.design_cusum returns h = 0 when the drift alone meets the false-alarm
+    target (a smallest change of many long-run stds), which monitor.Cusum refuses
+    with a ValueError deep inside replay_monitor; say what to change instead.
+    """
+    for c in base.channels:
+        if not c.design.threshold > 0.0:
+            msg = (f"the CUSUM design of {c.key} has threshold 0 (drift {c.design.drift:.3g} "
+                   f"alone meets the false-alarm target, min_change {c.design.min_change:.3g} "
+                   f"= {c.design.min_change / c.reference.long_run_std:.3g} long-run stds): "
+                   f"lower [monitor] min_change or raise false_alarm_hours "
+                   f"(now {settings.false_alarm_hours:g} h)")
+            raise ValueError(msg)
 
 
 def _coarsen(x: FloatArray, factor: int, axis: int = 0) -> FloatArray:
