@@ -170,6 +170,10 @@ def build_parser() -> argparse.ArgumentParser:
     from .cli_analyze import add_parser as add_analyze_parser
 
     add_analyze_parser(sub)
+
+    from .cli_campaign import add_parser as add_campaign_parser
+
+    add_campaign_parser(sub)
     return parser
 
 
