@@ -166,6 +166,11 @@ class Alarm:
         """Open or acknowledged (not cleared)."""
         return self.status is not AlarmStatus.CLEARED
 
+    def __reduce__(self) -> tuple[object, tuple[object, ...]]:
+        # Pickle through the JSON form: the read-only mappings (MappingProxyType) held by
+        # this class cannot be pickled, and worker processes need to receive it.
+        return (type(self).from_dict, (self.to_dict(),))
+
     def to_dict(self) -> dict[str, object]:
         """JSON-ready dict: keys axis, parameter, kind, onset, magnitude, part, ... .
 

@@ -157,6 +157,11 @@ class Baseline:
         return separability(delta, duration, long_run_std=cb.reference.long_run_std,
                             sample_period=self.sample_period, sustained=sustained)
 
+    def __reduce__(self) -> tuple[object, tuple[object, ...]]:
+        # Pickle through the JSON form: the read-only mappings (MappingProxyType) held by
+        # this class cannot be pickled, and worker processes need to receive it.
+        return (type(self).from_dict, (self.to_dict(),))
+
     def to_dict(self) -> dict[str, object]:
         """JSON-ready dict."""
         return {

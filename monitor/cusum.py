@@ -114,6 +114,10 @@ def two_sided_arl(
     return 1.0 / (1.0 / up + 1.0 / down)
 
 
+# Threshold returned when h = 0 would already meet the false-alarm target [z units].
+_MIN_THRESHOLD = 1e-9
+
+
 def cusum_threshold(drift: float, arl0: float, *, shift: float = 0.0, scale: float = 1.0) -> float:
     """Threshold h with two-sided ARL0 = `arl0` [samples] for the given drift.
 
@@ -130,7 +134,10 @@ def cusum_threshold(drift: float, arl0: float, *, shift: float = 0.0, scale: flo
         return math.log(two_sided_arl(drift, h, shift=shift, scale=scale)) - math.log(arl0)
 
     if gap(0.0) >= 0.0:
-        return 0.0
+        # Even h -> 0 (alarm on the first z beyond the drift) meets the target: the drift
+        # alone keeps false alarms rarer than asked. Cusum needs h > 0, so return the
+        # smallest threshold it accepts with the same behaviour.
+        return _MIN_THRESHOLD
     hi = 1.0
     while gap(hi) < 0.0:
         hi *= 2.0

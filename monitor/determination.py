@@ -185,6 +185,11 @@ class CauseTable:
         """The documented default table of this module."""
         return cls.from_dict(_DEFAULT)
 
+    def __reduce__(self) -> tuple[object, tuple[object, ...]]:
+        # Pickle through the JSON form: the read-only mappings (MappingProxyType) held by
+        # this class cannot be pickled, and worker processes need to receive it.
+        return (type(self).from_dict, (self.to_dict(),))
+
     @classmethod
     def from_dict(cls, d: Mapping[str, Mapping[str, Mapping[str, object]]]) -> CauseTable:
         """Table from {parameter: {change: {"part": str, "causes": [str, ...]}}}."""

@@ -297,7 +297,8 @@ def whiten(
     out = u.copy()
     # z_i = (u_i - sum_j phi_{m_i, j} u_{i-j}) / sqrt(v_{m_i}), subtracting lag 1 first
     # (the same order of operations as the streaming step, so both agree to the bit).
-    for j in range(1, reference.order + 1):
+    # lags beyond the series have no past to subtract (and u[..., : n - j] would wrap)
+    for j in range(1, min(reference.order, n - 1) + 1):
         a_j = np.array([reference.coefficients[mi][j - 1] if mi >= j else 0.0 for mi in range(
             reference.order + 1)])[m]
         out[..., j:] = out[..., j:] - a_j[j:] * u[..., : n - j]

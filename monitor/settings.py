@@ -179,6 +179,11 @@ class MonitorSettings:
         return baseline_mean + direction * max(self.relative_limit * abs(baseline_mean),
                                                2.0 * min_change_used)
 
+    def __reduce__(self) -> tuple[object, tuple[object, ...]]:
+        # Pickle through the JSON form: the read-only mappings (MappingProxyType) held by
+        # this class cannot be pickled, and worker processes need to receive it.
+        return (type(self).from_dict, (self.to_dict(),))
+
     def to_dict(self) -> dict[str, object]:
         """JSON-ready dict."""
         out: dict[str, object] = {}

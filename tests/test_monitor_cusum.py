@@ -153,3 +153,12 @@ def test_detector_refuses_non_finite_samples():
     det = Cusum(n_warmup=20)
     with pytest.raises(ValueError, match="x must be finite"):
         det.update(float("nan"))
+
+
+def test_threshold_is_positive_when_the_drift_alone_meets_the_target() -> None:
+    """A drift so large that h = 0 already meets ARL0 gives the smallest valid threshold."""
+    from monitor.cusum import Cusum, cusum_threshold
+
+    h = cusum_threshold(6.0, 100.0)
+    assert 0.0 < h < 1e-6
+    Cusum(drift=6.0, threshold=h)  # accepted by the detector

@@ -87,3 +87,20 @@ def test_round_trip_through_dict(rng):
 def test_bad_baselines_are_refused(values, match):
     with pytest.raises(ValueError, match=match):
         fit_reference(values)
+
+
+def test_whiten_a_series_shorter_than_the_model_order() -> None:
+    """A 3-sample series under an order-4 model: lags past the start are simply absent."""
+    from monitor.reference import Reference, whiten
+
+    ref = Reference(
+        mean=0.0,
+        coefficients=((), (0.5,), (0.5, 0.1), (0.5, 0.1, 0.05), (0.5, 0.1, 0.05, 0.02)),
+        innovation_var=(1.0, 0.75, 0.74, 0.73, 0.72),
+        n_samples=100,
+        phi_sum_se=0.0,
+    )
+    z = whiten(ref, np.array([1.0, 2.0, 3.0]))
+    expected = [1.0, (2.0 - 0.5) / np.sqrt(0.75), (3.0 - 0.5 * 2.0 - 0.1 * 1.0) / np.sqrt(0.74)]
+    np.testing.assert_allclose(z, expected, rtol=1e-14)
+    assert whiten(ref, np.array([])).shape == (0,)
