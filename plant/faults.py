@@ -331,6 +331,12 @@ class FaultSchedule:
         self._period = get("period", 1.0)
         self._duty = get("duty", 1.0)
         self._is_wear = np.array([k == "wear" for k in kinds], dtype=bool)
+        # the distinct (field, run, axis) entries faults act on, and each row's entry
+        entries = sorted({(r[2], r[0], r[1]) for r in rows})
+        index = {e: i for i, e in enumerate(entries)}
+        self._owner = np.array([index[(r[2], r[0], r[1])] for r in rows], dtype=np.intp)
+        self._lead = np.arange(len(entries))
+        self._entries = tuple(np.array([e[k] for e in entries], dtype=np.intp) for k in range(3))
         self._is_intermittent = np.array([k == "intermittent" for k in kinds], dtype=bool)
         self._last_key: bytes | None = None
 
@@ -368,16 +374,37 @@ class FaultSchedule:
     def apply(self, base: FloatArray, t: float) -> FloatArray:
         """Field arrays at time t: `base` (n_fields, n_runs, n_dof) is not modified."""
         out = np.copy(base)  # order "K": keeps the caller's memory layout
-        if self.empty:
-            return out
-        factor, delta = self.contributions(t)
-        idx = (self._field, self._run, self._axis)
-        mult = np.ones_like(base)
-        add = np.zeros_like(base)
-        np.multiply.at(mult, idx, factor)
-        np.add.at(add, idx, delta)
-        out[idx] = base[idx] * mult[idx] + add[idx]
+        self.apply_into(base, t, out)
         return out
+
+    def apply_into(self, base: FloatArray, t: float, out: FloatArray) -> None:
+        """Write the faulted entries at time t into `out` (its other entries untouched).
+
+        `out` must hold `base` wherever no fault acts (as after :meth:`apply`).
+        """
+        if self.empty:
+            return
+        factor, delta = self.contributions(t)
+        # several faults may hit one entry: multiply / add them up per entry with ufunc.at
+        mult = np.ones(self._lead.size)
+        add = np.zeros(self._lead.size)
+        np.multiply.at(mult, self._owner, factor)
+        np.add.at(add, self._owner, delta)
+        sel = self._entries
+        out[sel] = base[sel] * mult + add
+
+    @property
+    def fields_touched(self) -> frozenset[str]:
+        """Names of the fields any fault of any run changes."""
+        return frozenset(AXIS_FIELDS[i] for i in set(self._field.tolist()))
+
+    def breakpoints(self, t_first: float, t_final: float) -> list[float]:
+        """Times in [t_first, t_final] where a fault's effect can be extreme [s]."""
+        times = {float(t_first), float(t_final)}
+        for t in np.concatenate((self._t_start, self._t_end)):
+            if t_first <= t <= t_final:
+                times.add(float(t))
+        return sorted(times)
 
     def validate(self, base: FloatArray, t_final: float) -> None:
         """Refuse faults that drive a value out of its physical range before `t_final` [s].

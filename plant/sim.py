@@ -228,6 +228,7 @@ class PlantSim:
         self._k = 0  # control periods done
         self._set_fields(self._schedule.apply(self._base, 0.0))
         self._check_step()
+        self._checked_until = 0.0  # the sub-step limits hold for the fields up to this time
 
     # -- parameters ------------------------------------------------------------------
     @property
@@ -239,36 +240,81 @@ class PlantSim:
         """The current, fault-modified parameters of `run` (for tests and scoring)."""
         return apply_faults(self.params[run], self.faults[run], self.t)
 
+    # Derived quantities by the fields they depend on, so that a fault that changes a few
+    # fields refreshes only what depends on them (a wear ramp changes fields every period).
+    _DIRECTIONAL = (
+        "coulomb",
+        "stribeck",
+        "saturating",
+        "sqrt",
+        "viscous",
+        "periodic_sin",
+        "periodic_cos",
+    )
+    _MASS_FIELDS = frozenset({"mass", "rotor_inertia", "length", "com", "link_inertia"})
+    _FLAG_FIELDS = frozenset(
+        n
+        for n in AXIS_FIELDS
+        if n.startswith(("stribeck", "saturating", "sqrt", "periodic"))
+        or n in ("offset", "actuator_lag", "force_limit", "force_noise", "velocity_noise")
+        or n in ("encoder_resolution", "backlash")
+    )
+    # fields the sub-step limits of _check_step depend on
+    _STEP_FIELDS = _MASS_FIELDS | frozenset(
+        n
+        for n in AXIS_FIELDS
+        if n.startswith(("viscous", "saturating")) or n in ("stiffness", "damping")
+    )
+
     def _set_fields(self, fields: FloatArray) -> None:
+        """Take `fields` (n_fields, n_runs, n_dof) as the current parameters."""
         self._fields = fields
-        p = {n: fields[i] for i, n in enumerate(AXIS_FIELDS)}
-        self._p = p
+        self._p = {n: fields[i] for i, n in enumerate(AXIS_FIELDS)}
+        self._dir_groups: dict[str, bool] = {}
+        self._refresh(frozenset(AXIS_FIELDS))
 
-        def differs(name: str) -> bool:
-            return bool(np.any(p[name + "_pos"] != p[name + "_neg"]))
-
-        self._directional = any(
-            differs(n)
-            for n in (
-                "coulomb",
-                "stribeck",
-                "saturating",
-                "sqrt",
-                "viscous",
-                "periodic_sin",
-                "periodic_cos",
+    def _refresh(self, names: frozenset[str]) -> None:
+        """Recompute what depends on the fields `names` (after they changed in place)."""
+        p = self._p
+        for group in self._DIRECTIONAL:
+            if group + "_pos" in names or group + "_neg" in names:
+                self._dir_groups[group] = bool(np.any(p[group + "_pos"] != p[group + "_neg"]))
+        self._directional = any(self._dir_groups.values())
+        if names & self._FLAG_FIELDS:
+            self._set_flags()
+        if names & self._MASS_FIELDS:
+            self._set_masses()
+        if any(n.startswith("periodic_") for n in names):
+            self._periodic_amp = [
+                np.hypot(p["periodic_sin" + d], p["periodic_cos" + d]) for d in ("_pos", "_neg")
+            ]
+            self._periodic_shift = [
+                np.arctan2(p["periodic_cos" + d], p["periodic_sin" + d]) for d in ("_pos", "_neg")
+            ]
+        if "actuator_lag" in names:
+            lag = p["actuator_lag"]
+            self._lag_alpha = np.where(
+                lag > 0, -np.expm1(-self.h / np.where(lag > 0, lag, 1.0)), 1.0
             )
+        if "stiffness" in names:
+            self._stiff = np.where(
+                self._compliant, np.where(np.isfinite(p["stiffness"]), p["stiffness"], 0.0), 0.0
+            )
+        if "backlash" in names:
+            self._half_gap = 0.5 * p["backlash"]
+
+    def _set_flags(self) -> None:
+        p = self._p
+
+        def nonzero(*names: str) -> bool:
+            return any(bool(np.any(p[n] != 0)) for n in names)
+
+        self._has = {n: nonzero(n + "_pos", n + "_neg") for n in ("stribeck", "saturating", "sqrt")}
+        self._has["periodic"] = nonzero(
+            "periodic_sin_pos", "periodic_sin_neg", "periodic_cos_pos", "periodic_cos_neg"
         )
-        self._has = {
-            n: bool(np.any(p[n + "_pos"] != 0) or np.any(p[n + "_neg"] != 0))
-            for n in ("stribeck", "saturating", "sqrt", "periodic_sin", "periodic_cos")
-        }
-        has_sin, has_cos = self._has.pop("periodic_sin"), self._has.pop("periodic_cos")
-        self._has["periodic"] = has_sin or has_cos
-        self._has["periodic2"] = bool(
-            np.any(p["periodic2_sin"] != 0) or np.any(p["periodic2_cos"] != 0)
-        )
-        self._has["offset"] = bool(np.any(p["offset"] != 0))
+        self._has["periodic2"] = nonzero("periodic2_sin", "periodic2_cos")
+        self._has["offset"] = nonzero("offset")
         self._has["lag"] = bool(np.any(p["actuator_lag"] > 0))
         self._has["limit"] = bool(np.any(np.isfinite(p["force_limit"])))
         self._has["force_noise"] = bool(np.any(p["force_noise"] > 0))
@@ -276,11 +322,13 @@ class PlantSim:
         self._has["encoder"] = bool(np.any(p["encoder_resolution"] > 0))
         self._has["backlash"] = bool(np.any(p["backlash"] > 0))
         self._any_compliant = bool(self._compliant.any())
-        rigid = ~self._compliant
+
+    def _set_masses(self) -> None:
+        p = self._p
         b = p["rotor_inertia"]
         m = p["mass"]
         # load-side mass matrix: mechanism, plus the rotor where the transmission is rigid
-        b_rigid = np.where(rigid, b, 0.0)
+        b_rigid = np.where(~self._compliant, b, 0.0)
         self._diagonal = self.mechanism != "two_link_arm"
         if self.mechanism == "xy_table":
             m_load = np.copy(m)
@@ -296,18 +344,6 @@ class PlantSim:
             self._h_inv_m = self.h / m_load
         self._m_load_diag = m_load
         self._h_inv_b = np.where(self._compliant, self.h / np.where(b > 0, b, 1.0), 0.0)
-        self._periodic_amp = [
-            np.hypot(p["periodic_sin" + d], p["periodic_cos" + d]) for d in ("_pos", "_neg")
-        ]
-        self._periodic_shift = [
-            np.arctan2(p["periodic_cos" + d], p["periodic_sin" + d]) for d in ("_pos", "_neg")
-        ]
-        lag = p["actuator_lag"]
-        self._lag_alpha = np.where(lag > 0, -np.expm1(-self.h / np.where(lag > 0, lag, 1.0)), 1.0)
-        self._stiff = np.where(
-            self._compliant, np.where(np.isfinite(p["stiffness"]), p["stiffness"], 0.0), 0.0
-        )
-        self._half_gap = 0.5 * p["backlash"]
 
     def _check_step(self) -> None:
         """Refuse a sub-step too long for the explicit parts of the integrator."""
@@ -392,8 +428,12 @@ class PlantSim:
             self._substep(f_now)
         self._k += 1
         if not self._schedule.empty and self._schedule.changed(self.t):
-            self._set_fields(self._schedule.apply(self._base, self.t))
-            self._check_step()
+            # in place: the views in self._p stay valid, only dependent terms are redone
+            self._schedule.apply_into(self._base, self.t, self._fields)
+            touched = self._schedule.fields_touched
+            self._refresh(touched)
+            if self.t > self._checked_until and touched & self._STEP_FIELDS:
+                self._check_step()
         self._check_finite()
 
     def _noise(self) -> FloatArray:
@@ -509,8 +549,23 @@ class PlantSim:
         return minv, v_free
 
     def validate_faults(self, t_final: float) -> None:
-        """Refuse faults that leave a parameter's physical range before `t_final` [s]."""
+        """Refuse faults that leave a parameter's physical range, or make the sub-step
+        unstable, before `t_final` [s].
+
+        Both are checked at the schedule's breakpoints (t_start, t_end, t_final): wear is
+        monotone and abrupt or intermittent faults are piecewise constant, so the extremes
+        lie there; the simulator then need not re-check the step while it runs.
+        """
         self._schedule.validate(self._base, t_final)
+        if self._schedule.empty or not self._schedule.fields_touched & self._STEP_FIELDS:
+            self._checked_until = max(self._checked_until, t_final)
+            return
+        current = self._fields
+        for t in self._schedule.breakpoints(self.t, t_final):
+            self._set_fields(self._schedule.apply(self._base, t))
+            self._check_step()
+        self._set_fields(current)
+        self._checked_until = max(self._checked_until, t_final)
 
     # -- state access for tests ---------------------------------------------------------
     @property
