@@ -39,7 +39,6 @@ built-in default campaign (:func:`default_campaign`)::
     sample_period = 2.0       # [s]: one circle of the paper's task per bin
     false_alarm_hours = 10.0  # one false alarm per 10 h stated (whole monitor)
     min_change = 0.1
-    max_order = 3             # AR prewhitening order (see "Monitoring")
 
 Errors name the file, the table and the key.
 
@@ -91,7 +90,7 @@ bins at 100 Hz, 70 % of its time). The excitation (:func:`estimator.excitation`,
 2 s window, relative to the task itself) is computed once along the desired
 trajectory, which every run tracks to within micrometres.
 
-The campaign's ``[monitor]`` defaults differ from the monitor's in three places:
+The campaign's ``[monitor]`` defaults differ from the monitor's in two places:
 
 * ``sample_period = 2`` s, the circle's period, so that every bin averages whole
   cycles of the estimates' trajectory-periodic oscillation. Measured on the default
@@ -101,16 +100,6 @@ The campaign's ``[monitor]`` defaults differ from the monitor's in three places:
   determined right, with 2 false alarms in 13.9 h; 1 s bins: 18 % and 93 %, none;
   2 s bins: 1.4 % and 99.8 %, none.
 * ``false_alarm_hours = 10``: a rate that the campaign's exposure (13.9 h) can test.
-* ``max_order = 3``: :func:`monitor.reference.whiten` raises ValueError on a series of
-  3 or more samples that is shorter than the AR order, which the monitor reaches when
-  an old wear alarm is re-detected right after a clear (a window of 3 samples against
-  an order 4 or 5, the orders the BIC picks for the Coulomb channels of a 33-minute
-  baseline). With the error patched out, orders up to 5 change the classification
-  accuracy by 0.2 points and the false alarms by none (measured, 2 s bins).
-
-A baseline whose CUSUM design has threshold 0 (the drift alone meets the false-alarm
-target: a smallest change of very many long-run stds) is refused with a message
-naming the channel; monitor.Cusum would refuse it deep inside the replay.
 
 Scoring
 -------
@@ -180,11 +169,7 @@ def _default_scenario() -> Scenario:
 
 
 def _default_monitor() -> MonitorSettings:
-    # max_order = 3: monitor.reference.whiten fails on a window of 3 or more samples
-    # shorter than the AR order (an old wear alarm re-detected right after a clear);
-    # see the module docstring, "Monitoring".
-    return MonitorSettings(sample_period=2.0, false_alarm_hours=10.0, min_change=0.1,
-                           max_order=3)
+    return MonitorSettings(sample_period=2.0, false_alarm_hours=10.0, min_change=0.1)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -335,18 +320,6 @@ class CampaignSpec:
         if self.n_test_runs == 0:
             msg = "a campaign needs runs: healthy_runs or runs with kinds and sizes must be > 0"
             raise ValueError(msg)
-
-    # MonitorSettings holds mappingproxy objects, which do not pickle; worker processes
-    # receive the spec with the settings as their dict.
-    def __getstate__(self) -> dict[str, object]:
-        state = dict(self.__dict__)
-        state["monitor"] = self.monitor.to_dict()
-        return state
-
-    def __setstate__(self, state: dict[str, object]) -> None:
-        state = dict(state)
-        state["monitor"] = MonitorSettings.from_dict(state["monitor"])  # type: ignore[arg-type]
-        self.__dict__.update(state)
 
     # -- derived -------------------------------------------------------------------------
     @property
@@ -851,7 +824,6 @@ def _monitor_batch(task: _MonitorTask, report: Callable[[int], None] | None) -> 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         base = batch_baseline(t, theta_ref, task.labels, exc, settings)
-        _check_designs(base, settings)
         rows, alarms = [], []
         for i, plan in enumerate(task.plans):
             res = replay_monitor(t, theta[i], task.labels, excitation=exc,
@@ -865,23 +837,6 @@ def _monitor_batch(task: _MonitorTask, report: Callable[[int], None] | None) -> 
     summary = _baseline_summary(base, task.spec, task.theta_reference.shape[0])
     return _MonitorOutput(rows=tuple(rows), alarms=tuple(alarms), baseline=summary,
                           warnings=messages)
-
-
-def _check_designs(base: Baseline, settings: MonitorSettings) -> None:
-    """Refuse a baseline whose CUSUM the monitor cannot run (threshold 0).
-
-    monitor.design_cusum returns h = 0 when the drift alone meets the false-alarm
-    target (a smallest change of many long-run stds), which monitor.Cusum refuses
-    with a ValueError deep inside replay_monitor; say what to change instead.
-    """
-    for c in base.channels:
-        if not c.design.threshold > 0.0:
-            msg = (f"the CUSUM design of {c.key} has threshold 0 (drift {c.design.drift:.3g} "
-                   f"alone meets the false-alarm target, min_change {c.design.min_change:.3g} "
-                   f"= {c.design.min_change / c.reference.long_run_std:.3g} long-run stds): "
-                   f"lower [monitor] min_change or raise false_alarm_hours "
-                   f"(now {settings.false_alarm_hours:g} h)")
-            raise ValueError(msg)
 
 
 def _coarsen(x: FloatArray, factor: int, axis: int = 0) -> FloatArray:
