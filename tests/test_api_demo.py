@@ -1,7 +1,7 @@
 """The paper's experiments (Figs. 2-4) through the demo command, with measured bounds.
 
 Measured with the defaults (seed 0): fig2 ratio 52.6, rms_with 1.41e-5 m; fig3 max
-|relative error| 0.12 (sqrt_y), rms_with 3.6e-5 m, friction curve 1.4 %; fig4 estimate
+|relative error| 0.094 (periodic_cos_x), rms_with 3.6e-5 m, friction curve 1.4 %; fig4 estimate
 4.12 -> 8.28 N for a true 4 -> 8 N, settling in 1.38 s, error peak ratio 30.
 """
 
