@@ -134,7 +134,6 @@ import os
 import re
 import shutil
 import tempfile
-import tomllib
 import warnings
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
@@ -149,6 +148,9 @@ from estimator.terms import CATALOG, term
 from monitor import CauseTable, MonitorSettings, replay_monitor
 from plant.recording import SUFFIXES, Samples, iter_recording
 
+from ._json import json_clean
+from ._toml import load_toml
+from ._toml import table as toml_table
 from ._types import FloatArray
 
 #: Start times at or after this are taken as UNIX time [s] (1973-03-03).
@@ -419,14 +421,6 @@ def _positive_float(x: object, name: str, unit: str) -> float:
 _TABLES = ("model", "filters", "identification", "baseline", "monitor", "causes")
 
 
-def _table(data: Mapping[str, object], key: str, where: str) -> dict[str, object]:
-    value = data.get(key, {})
-    if not isinstance(value, dict):
-        msg = f"{where}: [{key}] must be a table"
-        raise ValueError(msg)
-    return dict(value)
-
-
 def _build(cls: type, values: dict[str, object], where: str, table: str) -> object:
     known = {f.name for f in fields(cls)}
     unknown = sorted(set(values) - known)
@@ -464,14 +458,14 @@ def machine_config_from_mapping(data: Mapping[str, object], *,
     if unknown:
         msg = f"{where}: unknown table(s) {unknown}; known: {sorted(_TABLES)}"
         raise ValueError(msg)
-    model_t = _table(data, "model", where)
+    model_t = toml_table(data, "model", where)
     for key in ("axis_units", "spatial_frequency"):
         if isinstance(model_t.get(key), list):
             model_t[key] = tuple(model_t[key])
     model = _build(ModelConfig, model_t, where, "model")
-    filters = _build(FilterSettings, _table(data, "filters", where), where, "filters")
-    ident = _table(data, "identification", where)
-    base = _table(data, "baseline", where)
+    filters = _build(FilterSettings, toml_table(data, "filters", where), where, "filters")
+    ident = toml_table(data, "identification", where)
+    base = toml_table(data, "baseline", where)
     for table, values, known in (("identification", ident,
                                   ("window", "chunk_rows", "reference_duration")),
                                  ("baseline", base, ("fraction", "min_samples"))):
@@ -479,7 +473,7 @@ def machine_config_from_mapping(data: Mapping[str, object], *,
         if extra:
             msg = f"{where}: [{table}] unknown key(s) {extra}; known: {sorted(known)}"
             raise ValueError(msg)
-    mon_t = _table(data, "monitor", where)
+    mon_t = toml_table(data, "monitor", where)
     for key, why in _MONITOR_FIXED.items():
         if key in mon_t:
             msg = f"{where}: [monitor] key {key!r} cannot be set: {why}"
@@ -495,7 +489,7 @@ def machine_config_from_mapping(data: Mapping[str, object], *,
     except (TypeError, ValueError) as exc:
         msg = f"{where}: [monitor] {exc}"
         raise ValueError(msg) from None
-    causes_t = _table(data, "causes", where)
+    causes_t = toml_table(data, "causes", where)
     causes = None
     if causes_t:
         try:
@@ -530,18 +524,7 @@ def load_machine_config(path: str | os.PathLike[str]) -> MachineConfig:
         The file is missing or not TOML, or a table or key is unknown or has a bad
         value; the message names the file, the table and the key.
     """
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        msg = f"{path}: no such machine-config file"
-        raise ValueError(msg) from None
-    except IsADirectoryError:
-        msg = f"{path}: is a folder, expected a machine-config TOML file"
-        raise ValueError(msg) from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        msg = f"{path}: not valid TOML: {exc}"
-        raise ValueError(msg) from None
+    data = load_toml(path, what="machine-config file")
     return machine_config_from_mapping(data, where=str(path))
 
 
@@ -1331,11 +1314,11 @@ class AnalysisReport:
         """
         first = self.runs[0]
         doc = {
-            "health": _clean(self.health),
-            "alarms": _clean(list(self.alarms)),
-            "runs": _clean([self._run_dict(k) for k in range(len(self.runs))]),
-            "trends": _clean(self.trends),
-            "history": _clean({
+            "health": json_clean(self.health),
+            "alarms": json_clean(list(self.alarms)),
+            "runs": json_clean([self._run_dict(k) for k in range(len(self.runs))]),
+            "trends": json_clean(self.trends),
+            "history": json_clean({
                 "n_runs": len(self.runs),
                 "n_estimates": self.estimates.n_rows,
                 "ordering": self.ordering,
@@ -1350,7 +1333,7 @@ class AnalysisReport:
                 "axes": list(first.axis_names),
                 "axis_units": list(first.axis_units),
             },
-            "settings": _clean(self.config.to_dict()),
+            "settings": json_clean(self.config.to_dict()),
             "skipped_runs": [{"source": r.source.path, "n_samples": r.n_samples,
                               "reason": r.reason} for r in self.skipped],
             "warnings": list(self.warnings),
@@ -1376,23 +1359,6 @@ class AnalysisReport:
             "std": {k2: float(v) for k2, v in zip(r.labels, r.std, strict=True)},
             "excitation": {k2: float(v) for k2, v in zip(r.labels, r.excitation, strict=True)},
         }
-
-
-def _clean(obj: object) -> object:
-    """JSON-ready copy: numpy scalars to Python, non-finite floats to None."""
-    if isinstance(obj, Mapping):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return [_clean(v) for v in obj.tolist()]
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, Path):
-        return str(obj)
-    return obj
 
 
 # -- analyze ------------------------------------------------------------------------------

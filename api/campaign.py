@@ -143,8 +143,10 @@ from plant.faults import AbruptFault, Fault, GradualWear
 from plant.model import PlantParams
 from plant.sim import PlantSim, simulate
 
+from ._json import dumps, json_clean
+from ._toml import load_toml
 from ._types import FloatArray
-from .scenario import Scenario, build_controller, initial_theta, load_toml, scenario_from_mapping
+from .scenario import Scenario, build_controller, initial_theta, scenario_from_mapping
 from .service import default_workers
 
 #: Parameters a campaign can fault, as monitored channels (``periodic``: the amplitude).
@@ -1280,7 +1282,6 @@ def write_campaign(result: CampaignResult, out_dir: str | Path, *,
 
     Returns the paths written. Files are written to a temporary name and renamed.
     """
-    import json
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -1305,23 +1306,10 @@ def write_campaign(result: CampaignResult, out_dir: str | Path, *,
     summary = out / "summary.json"
     tmp = summary.with_name(summary.name + ".tmp")
     doc = {**result.summary, "files": [str(p) for p in [*paths, summary]]}
-    tmp.write_text(json.dumps(json_clean(doc), indent=2, allow_nan=False))
+    tmp.write_text(dumps(doc))
     tmp.replace(summary)
     paths.append(summary)
     return tuple(paths)
-
-
-def json_clean(obj: object) -> object:
-    """`obj` with non-finite floats as None and numpy scalars as Python numbers."""
-    if isinstance(obj, Mapping):
-        return {str(k): json_clean(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [json_clean(v) for v in obj]
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
 
 
 __all__ = [

@@ -23,20 +23,12 @@ import numpy as np  # noqa: E402
 from monitor import channel_values, monitored_channels  # noqa: E402
 
 from .campaign import CLASSES, CampaignResult  # noqa: E402
+from .plots import save_figure  # noqa: E402
 
 _KIND_COLOR = {"break": "tab:red", "wear": "tab:orange"}
 # Example rows of traces.png, in order: (kind, parameter); the size is the median one.
 _EXAMPLES = (("healthy", None), ("step", "coulomb"), ("ramp", "viscous"), ("step", "periodic"),
              ("ramp", "coulomb"), ("step", "viscous"), ("ramp", "periodic"))
-
-
-def _save(fig: plt.Figure, path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp.png")
-    fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    tmp.replace(path)
-    return path
 
 
 def example_runs(result: CampaignResult, n: int) -> list[int]:
@@ -110,7 +102,7 @@ def plot_traces(result: CampaignResult, path: Path, runs: list[int] | None = Non
     fig.suptitle("Monitored estimates (bin means), baseline mean (grey), true onset (black), "
                  "alarms (red break, orange wear; dotted: estimated onset)", fontsize=9)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_delays(result: CampaignResult, path: Path) -> Path:
@@ -136,7 +128,7 @@ def plot_delays(result: CampaignResult, path: Path) -> Path:
         ax.set_title(label, fontsize=9)
         ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_confusion(result: CampaignResult, path: Path) -> Path:
@@ -159,7 +151,7 @@ def plot_confusion(result: CampaignResult, path: Path) -> Path:
     acc = result.summary["classification"]["accuracy"]
     ax.set_title(f"break / wear / none (accuracy {100 * acc:.1f} %)", fontsize=9)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 __all__ = ["example_runs", "plot_confusion", "plot_delays", "plot_traces"]

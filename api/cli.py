@@ -7,29 +7,16 @@ ValueError from any layer) prints one clear line and returns 2.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from collections.abc import Sequence
-from pathlib import Path
 
-import numpy as np
-
-
-def _json_default(value: object) -> object:
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, Path):
-        return str(value)
-    msg = f"not JSON serializable: {type(value).__name__}"
-    raise TypeError(msg)
+from ._json import dumps
 
 
 def print_json(doc: object) -> None:
-    """Print `doc` as JSON on stdout (numpy scalars and paths converted)."""
-    print(json.dumps(doc, indent=2, default=_json_default))
+    """Print `doc` as strict JSON on stdout (numpy values, paths and NaN converted)."""
+    print(dumps(doc))
 
 
 def _progress_bar(desc: str, total: int, enabled: bool):

@@ -13,7 +13,7 @@ import json
 import math
 import sys
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 
 DEFAULT_OUT = "torquewatch-out/analyze"
@@ -192,22 +192,4 @@ def summary_text(report: object) -> str:
     return "\n".join(lines)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """A parser with only the ``analyze`` subcommand (``torquewatch analyze ...``)."""
-    parser = argparse.ArgumentParser(prog="torquewatch")
-    sub = parser.add_subparsers(dest="command", required=True)
-    add_parser(sub)
-    return parser
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``analyze`` alone: exit code 0 ok, 2 bad input (one line on stderr)."""
-    args = build_parser().parse_args(argv)
-    try:
-        return int(args.func(args))
-    except (ValueError, FileNotFoundError) as exc:
-        print(f"torquewatch {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-
-
-__all__ = ["DEFAULT_OUT", "add_parser", "build_parser", "cmd_analyze", "main", "summary_text"]
+__all__ = ["DEFAULT_OUT", "add_parser", "cmd_analyze", "summary_text"]

@@ -10,10 +10,9 @@ document (the campaign summary, plus ``files`` and ``elapsed_s``).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import replace
 
 DEFAULT_OUT = "torquewatch-out/campaign"
@@ -92,10 +91,10 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     files = write_campaign(result, args.out, plots=not args.no_plots)
     elapsed = time.perf_counter() - started
     if args.json:
-        from .campaign import json_clean
+        from ._json import dumps
 
         doc = {**result.summary, "files": [str(f) for f in files], "elapsed_s": elapsed}
-        print(json.dumps(json_clean(doc), indent=2, allow_nan=False))
+        print(dumps(doc))
     else:
         print(summary_text(result.summary))
         print("Results: " + ", ".join(str(f) for f in files))
@@ -181,22 +180,4 @@ def summary_text(summary: Mapping[str, object]) -> str:
     return "\n".join(lines)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """A parser with only the ``campaign`` subcommand (``torquewatch campaign ...``)."""
-    parser = argparse.ArgumentParser(prog="torquewatch")
-    sub = parser.add_subparsers(dest="command", required=True)
-    add_parser(sub)
-    return parser
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``campaign`` alone: exit code 0 ok, 2 bad input (one line on stderr)."""
-    args = build_parser().parse_args(argv)
-    try:
-        return int(args.func(args))
-    except (ValueError, FileNotFoundError) as exc:
-        print(f"torquewatch {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-
-
-__all__ = ["DEFAULT_OUT", "add_parser", "build_parser", "cmd_campaign", "main", "summary_text"]
+__all__ = ["DEFAULT_OUT", "add_parser", "cmd_campaign", "summary_text"]

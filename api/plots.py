@@ -13,7 +13,8 @@ import numpy as np  # noqa: E402
 from .experiments import ExperimentResult  # noqa: E402
 
 
-def _save(fig: plt.Figure, path: Path) -> Path:
+def save_figure(fig: plt.Figure, path: Path) -> Path:
+    """Write `fig` as PNG to `path` via a temporary file (never a half-written PNG), close it."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp.png")
     fig.savefig(tmp, dpi=110, bbox_inches="tight")
@@ -41,7 +42,7 @@ def plot_fig2(result: ExperimentResult, path: Path) -> Path:
     ax.set_title("Fig. 2: circle tracking from 80 % of nominal parameters")
     ax.legend(loc="upper right", fontsize=8)
     ax.grid(alpha=0.3)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_fig3(result: ExperimentResult, path: Path) -> Path:
@@ -61,7 +62,7 @@ def plot_fig3(result: ExperimentResult, path: Path) -> Path:
     ax2.set_xlabel("t [s]")
     ax2.set_ylabel("y tracking error [mm]")
     ax2.grid(alpha=0.3)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_fig4(result: ExperimentResult, path: Path) -> Path:
@@ -87,7 +88,7 @@ def plot_fig4(result: ExperimentResult, path: Path) -> Path:
     ax2.set_ylabel("Coulomb friction y [N]")
     ax2.legend(fontsize=8)
     ax2.grid(alpha=0.3)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_traces(
@@ -102,4 +103,4 @@ def plot_traces(
     ax.set_title(title)
     ax.legend(fontsize=7, ncol=2)
     ax.grid(alpha=0.3)
-    return _save(fig, path)
+    return save_figure(fig, path)

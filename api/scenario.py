@@ -40,7 +40,6 @@ Errors name the file, the table and the key.
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -57,6 +56,7 @@ from plant.recording import Samples
 from plant.sim import PlantSim, SimResult, Trajectory, simulate
 from plant.trajectories import Circle, MultiSine, PointToPoint
 
+from ._toml import load_toml, table
 from ._types import FloatArray
 from .truth import nominal_theta, task_states
 
@@ -145,14 +145,6 @@ class Scenario:
         return q[0], dq[0]
 
 
-def _table(data: Mapping[str, object], key: str, where: str) -> dict[str, object]:
-    value = data.get(key, {})
-    if not isinstance(value, dict):
-        msg = f"{where}: [{key}] must be a table"
-        raise ValueError(msg)
-    return dict(value)
-
-
 def _construct(cls: type, values: dict[str, object], where: str) -> object:
     known = {f.name for f in fields(cls)}
     unknown = sorted(set(values) - known)
@@ -176,7 +168,7 @@ def scenario_from_mapping(data: Mapping[str, object], *, where: str = "scenario"
     if unknown:
         msg = f"{where}: unknown table(s) {unknown}; known: {sorted(allowed)}"
         raise ValueError(msg)
-    plant_t = _table(data, "plant", where)
+    plant_t = table(data, "plant", where)
     preset = plant_t.pop("preset", "xy_table")
     if preset not in PLANT_PRESETS:
         msg = f"{where}: [plant] preset must be one of {sorted(PLANT_PRESETS)}, got {preset!r}"
@@ -192,7 +184,7 @@ def scenario_from_mapping(data: Mapping[str, object], *, where: str = "scenario"
     except (TypeError, ValueError) as exc:
         msg = f"{where}: [plant.overrides] {exc}"
         raise ValueError(msg) from None
-    traj_t = _table(data, "trajectory", where)
+    traj_t = table(data, "trajectory", where)
     kind = traj_t.pop("kind", "circle" if plant.mechanism != "two_link_arm" else "multisine")
     if kind not in TRAJECTORIES:
         msg = f"{where}: [trajectory] kind must be one of {sorted(TRAJECTORIES)}, got {kind!r}"
@@ -201,12 +193,12 @@ def scenario_from_mapping(data: Mapping[str, object], *, where: str = "scenario"
         traj_t.setdefault("center", [0.3, 0.8])
         traj_t.setdefault("amplitude", [0.6, 0.6])
     trajectory = _construct(TRAJECTORIES[str(kind)], traj_t, f"{where}: [trajectory]")
-    ctl_t = _table(data, "controller", where)
+    ctl_t = table(data, "controller", where)
     ctl_t.setdefault(
         "k_v", [300.0, 100.0] if plant.mechanism == "xy_table" else [20.0] * plant.n_dof
     )
     controller = _construct(ControllerConfig, ctl_t, f"{where}: [controller]")
-    sim_t = _table(data, "simulation", where)
+    sim_t = table(data, "simulation", where)
     faults_raw = data.get("fault", [])
     if not isinstance(faults_raw, list):
         msg = f"{where}: 'fault' must be an array of tables ([[fault]])"
@@ -230,19 +222,6 @@ def scenario_from_mapping(data: Mapping[str, object], *, where: str = "scenario"
         return Scenario(**values)  # type: ignore[arg-type]
     except (TypeError, ValueError) as exc:
         msg = f"{where}: {exc}"
-        raise ValueError(msg) from None
-
-
-def load_toml(path: str | Path) -> dict[str, object]:
-    """Parse a TOML file, with errors that name it."""
-    path = Path(path)
-    try:
-        return tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        msg = f"{path}: no such file"
-        raise ValueError(msg) from None
-    except tomllib.TOMLDecodeError as exc:
-        msg = f"{path}: not valid TOML: {exc}"
         raise ValueError(msg) from None
 
 

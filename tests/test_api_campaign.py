@@ -32,8 +32,9 @@ from api.campaign import (
     run_campaign,
     score_run,
 )
-from api.cli_campaign import add_parser, build_parser, summary_text
-from api.cli_campaign import main as campaign_main
+from api.cli import build_parser
+from api.cli import main as campaign_main
+from api.cli_campaign import add_parser, summary_text
 from monitor import Alarm, MonitorSettings, fit_baseline, replay_monitor
 from plant.faults import apply_faults
 from plant.model import xy_table

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from api.cli_analyze import main as analyze_main
+from api.cli import main as analyze_main
 from plant.recording import Samples, write_recording
 
 T0 = 1.7e9  # [s]
