@@ -162,6 +162,23 @@ def _suffix(x: FloatArray) -> FloatArray:
     return np.cumsum(x[::-1])[::-1]
 
 
+def _whitened(
+    reference: Reference, x: FloatArray, weights: FloatArray | None, starts: FloatArray | None
+) -> tuple[FloatArray, FloatArray]:
+    """Whitened data W x and the gain D from a level change in theta to W x, both (n,).
+
+    D_i = (1 - sum_j phi_{m_i,j}) / sqrt(v_{m_i} w_i), m_i the predictor order at i.
+    """
+    w = None if weights is None else v.as_array(weights, "weights", ndim=1)
+    yw = whiten(reference, x, weights=w, starts=starts)
+    orders = predictor_orders(reference.order, x.shape[-1], starts)
+    gains = np.array([1.0 - sum(row) for row in reference.coefficients])
+    cw = gains[orders] / np.asarray(reference.innovation_std)[orders]
+    if w is not None:
+        cw = cw / np.sqrt(w)
+    return yw, cw
+
+
 def fit_change(
     t: FloatArray,
     x: FloatArray,
@@ -210,15 +227,8 @@ def fit_change(
         msg = f"x must have the shape of t with >= {MIN_WINDOW} samples, got {x.shape}, {t.shape}"
         raise ValueError(msg)
     confidence = v.open_unit(confidence, "confidence")
-    w = None if weights is None else v.as_array(weights, "weights", ndim=1)
     ks = np.arange(2, n - 1)
-    yw = whiten(reference, x, weights=w, starts=starts)
-    # D_i = (1 - sum_j phi_{m_i,j}) / sqrt(v_{m_i} w_i): gain from theta to W x
-    orders = predictor_orders(reference.order, n, starts)
-    gains = np.array([1.0 - sum(row) for row in reference.coefficients])
-    cw = gains[orders] / np.asarray(reference.innovation_std)[orders]
-    if w is not None:
-        cw = cw / np.sqrt(w)
+    yw, cw = _whitened(reference, x, weights, starts)
     # Normal sums of every candidate from suffix sums (O(n), not O(n^2)): with
     # step column D_i 1[i >= k] and ramp column D_i (t_i - t_k)^+, and times taken
     # from the window's end so that the ramp sums stay well conditioned,
@@ -326,13 +336,7 @@ def fit_line(
     if x.shape != t.shape or n < 3:
         msg = f"x must have the shape of t with >= 3 samples, got {x.shape}, {t.shape}"
         raise ValueError(msg)
-    w = None if weights is None else v.as_array(weights, "weights", ndim=1)
-    yw = whiten(reference, x, weights=w, starts=starts)
-    orders = predictor_orders(reference.order, n, starts)
-    gains = np.array([1.0 - sum(row) for row in reference.coefficients])
-    cw = gains[orders] / np.asarray(reference.innovation_std)[orders]
-    if w is not None:
-        cw = cw / np.sqrt(w)
+    yw, cw = _whitened(reference, x, weights, starts)
     tt = t - t[-1]
     xw = np.stack([cw, cw * tt], axis=1)
     coef, *_ = np.linalg.lstsq(xw, yw, rcond=None)
