@@ -122,6 +122,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+#: Modules that register one subcommand each with ``add_parser(subparsers)``.
+_SUBCOMMAND_MODULES: tuple[str, ...] = ("cli_campaign", "cli_analyze")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand."""
     parser = argparse.ArgumentParser(
@@ -154,13 +158,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_simulate)
 
-    from .cli_analyze import add_parser as add_analyze_parser
+    import importlib
 
-    add_analyze_parser(sub)
-
-    from .cli_campaign import add_parser as add_campaign_parser
-
-    add_campaign_parser(sub)
+    for module in _SUBCOMMAND_MODULES:
+        importlib.import_module(f"{__package__}.{module}").add_parser(sub)
     return parser
 
 

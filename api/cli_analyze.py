@@ -136,7 +136,7 @@ def _alarm_lines(a: Mapping[str, object], unit: str) -> list[str]:
 
 
 def summary_text(report: object) -> str:
-    """The readable terminal summary of an :class:`~api.analysis.AnalysisReport`."""
+    """The readable terminal summary of an :class:`~api.analysis_report.AnalysisReport`."""
     doc = report.to_json_dict()
     hist = doc["history"]
     base = hist["baseline"]

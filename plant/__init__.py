@@ -1,6 +1,7 @@
 """The machine as it really is: mechanisms (seed eq. 1), the true friction and
 periodic disturbance, unmodelled effects, faults, trajectories, the batched closed-
-loop simulator, and recordings (read, write, validate; readers of real data sets).
+loop simulator, and recordings (read, write, validate; readers of real data sets; finding and
+ordering recordings of any supported kind).
 Imports nothing from estimator, monitor or api."""
 
 from .datasets import read_cranfield, read_emps, read_kuka, read_schunk, schunk_measurements
@@ -40,12 +41,27 @@ from .recording import (
     write_recording,
 )
 from .sim import Measurement, PlantSim, SimResult, SimulationDiverged, simulate
+from .sources import (
+    SOURCE_KINDS,
+    UNIX_TIME_MIN,
+    RecordingProbe,
+    RecordingSource,
+    count_rows,
+    find_recordings,
+    history_order,
+    iter_source,
+    natural_key,
+    probe_source,
+    read_source,
+)
 from .trajectories import Circle, MultiSine, PointToPoint
 
 __all__ = [
     "AXIS_FIELDS",
     "INTERPOLATED",
     "MECHANISMS",
+    "SOURCE_KINDS",
+    "UNIX_TIME_MIN",
     "AbruptFault",
     "AxisParams",
     "Circle",
@@ -58,25 +74,34 @@ __all__ = [
     "PlantParams",
     "PlantSim",
     "PointToPoint",
+    "RecordingProbe",
+    "RecordingSource",
     "Samples",
     "SimResult",
     "SimulationDiverged",
     "apply_faults",
     "check_sampling",
+    "count_rows",
     "fault_from_mapping",
     "fault_to_mapping",
+    "find_recordings",
     "friction_force",
+    "history_order",
     "inverse_dynamics",
     "iter_recording",
+    "iter_source",
     "kinetic_energy",
     "load_faults",
     "mass_matrix",
+    "natural_key",
     "potential_energy",
+    "probe_source",
     "read_cranfield",
     "read_emps",
     "read_kuka",
     "read_recording",
     "read_schunk",
+    "read_source",
     "resolve_parameter",
     "schunk_measurements",
     "simulate",

@@ -30,15 +30,15 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from api.analysis import (
+from api.analysis import analyze
+from api.machine_config import (
     MachineConfig,
     ModelConfig,
-    analyze,
-    find_recordings,
     load_machine_config,
     machine_config_from_mapping,
 )
 from plant.recording import Samples, write_recording
+from plant.sources import find_recordings
 
 T0_UNIX = 1.7e9  # 2023-11-14 [s]
 DAY = 86400.0  # [s]

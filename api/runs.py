@@ -1,0 +1,348 @@
+"""Identification of recordings as runs, in this process, local workers or on Dask.
+
+One :class:`IdentifyTask` reads one recording in chunks (memory flat in its length)
+and identifies the configured model (:mod:`estimator.identify`): the batch estimate
+of the whole run and one estimate per window. :func:`run_tasks` runs many, in worker
+processes on the local cores or as tasks on a Dask distributed cluster; the result
+does not depend on where (each run's arithmetic is the same, results come in task
+order). Shared by ``analyze``, ``explain`` and the service's batch jobs.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from estimator.identify import FilterSettings, IdentificationStream, RegressorSpec
+from plant.sources import RecordingSource, iter_source
+
+from ._types import FloatArray
+from .machine_config import ModelPlan
+
+
+# -- identification of one run (runs in a worker) ------------------------------------------
+@dataclass(frozen=True, slots=True, kw_only=True)
+class IdentifyTask:
+    """One identification job (picklable: plain values only).
+
+    ``window`` [s] gives windowed estimates (None: the batch fit only), ``span`` [s]
+    reads only the first seconds of the recording, ``reference`` is the excitation
+    reference u_i / n (None: the run's own).
+    """
+
+    source: RecordingSource
+    plan: ModelPlan
+    filters: FilterSettings
+    window: float | None
+    chunk_rows: int
+    axis_units: str | tuple[tuple[str, str], ...] | None
+    reference: tuple[float, ...] | None
+    span: float | None
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class RunEstimates:
+    """What the identification of one run gives (own time base of the recording).
+
+    Attributes
+    ----------
+    source : RecordingSource
+    labels, units : tuple of str
+        Parameter labels and units, in theta order.
+    axis_names, axis_units : tuple of str
+    t_first, t_last : float
+        First and last time of the recording [s].
+    n_samples : int
+        Rows read.
+    dt : float
+        Sampling period [s].
+    theta, std, excitation : ndarray, shape (n_params,)
+        Batch estimate of the whole run [parameter units], its standard deviation and
+        excitation.
+    relative_error : float
+        ||f - Y theta|| / ||f|| of the batch fit.
+    t_start, t_end : float
+        First and last sample the batch fit used [s].
+    window_t_start, window_t_end : ndarray, shape (n_windows,)
+        Window bounds [s].
+    window_theta, window_std, window_excitation : ndarray, shape (n_windows, n_params)
+    window_relative_error : ndarray, shape (n_windows,)
+    column_mean_square : ndarray, shape (n_params,)
+    """
+
+    source: RecordingSource
+    labels: tuple[str, ...]
+    units: tuple[str, ...]
+    axis_names: tuple[str, ...]
+    axis_units: tuple[str, ...]
+    t_first: float
+    t_last: float
+    n_samples: int
+    dt: float
+    theta: FloatArray
+    std: FloatArray
+    excitation: FloatArray
+    relative_error: float
+    t_start: float
+    t_end: float
+    column_mean_square: FloatArray
+    window_t_start: FloatArray
+    window_t_end: FloatArray
+    window_theta: FloatArray
+    window_std: FloatArray
+    window_excitation: FloatArray
+    window_relative_error: FloatArray
+
+    @property
+    def n_windows(self) -> int:
+        """Number of windowed estimates."""
+        return int(self.window_t_start.shape[0])
+
+    @property
+    def reference(self) -> FloatArray:
+        """Unique information per sample of each parameter, u_i / n (excitation reference)."""
+        return self.excitation * self.column_mean_square
+
+    def theta_dict(self) -> dict[str, float]:
+        """The batch estimate as {label: value}."""
+        return {k: float(v) for k, v in zip(self.labels, self.theta, strict=True)}
+
+
+def identify_task(task: IdentifyTask,
+                   progress: Callable[[int], None] | None = None) -> RunEstimates | SkippedRun:
+    """Read one recording in chunks and identify it (module-level: runs in workers).
+
+    Returns a SkippedRun for a recording too short to fit; errors name the file.
+    """
+    source = task.source
+    try:
+        return _identify(task, progress)
+    except ValueError as exc:
+        text = str(exc)
+        if source.path in text:
+            raise
+        msg = f"{source.path}: {text}"
+        raise ValueError(msg) from None
+
+
+def _identify(task: IdentifyTask,
+              progress: Callable[[int], None] | None) -> RunEstimates | SkippedRun:
+    spec = task.plan.spec()
+    units = dict(task.axis_units) if isinstance(task.axis_units, tuple) else task.axis_units
+    stream: IdentificationStream | None = None
+    index: list[int] | None = None
+    t_first = t_last = math.nan
+    n = 0
+    dt = math.nan
+    names: tuple[str, ...] = ()
+    force_units: tuple[str, ...] = ()
+    for chunk in iter_source(task.source, task.chunk_rows, units):
+        if stream is None:
+            names = chunk.axis_names
+            missing = [a for a in task.plan.axis_names if a not in names]
+            if missing:
+                msg = (f"axes {missing} of the history are not in this recording; it has axes "
+                       f"{list(names)} (analyse one machine per call)")
+                raise ValueError(msg)
+            index = [names.index(a) for a in task.plan.axis_names]
+            got_units = tuple(chunk.axis_units[i] for i in index)
+            if got_units != task.plan.axis_units:
+                msg = (f"axis units {got_units} differ from the history's "
+                       f"{task.plan.axis_units} (analyse one machine per call)")
+                raise ValueError(msg)
+            if chunk.n_samples < 2:
+                return SkippedRun(source=task.source, n_samples=chunk.n_samples,
+                                  reason="fewer than 2 samples: no sampling period")
+            force_units = tuple(chunk.force_units[i] for i in index)
+            dt = chunk.dt
+            t_first = float(chunk.t[0])
+            stream = IdentificationStream(
+                spec, dt=dt, filters=task.filters, window=task.window, forgetting_time=None,
+                excitation_reference=None if task.reference is None else np.array(task.reference),
+            )
+        elif chunk.axis_names != names:  # pragma: no cover - readers keep the columns
+            msg = "the axes change within the recording"
+            raise ValueError(msg)
+        t, q, f = chunk.t, chunk.q[:, index], chunk.f[:, index]
+        if task.span is not None:
+            keep = t < t_first + task.span
+            t, q, f = t[keep], q[keep], f[keep]
+        if t.size:
+            stream.update(t, q, f)
+            t_last = float(t[-1])
+            n += int(t.size)
+        if progress is not None:
+            progress(chunk.n_samples)
+        if task.span is not None and t.size < chunk.n_samples:
+            break
+    try:
+        result = stream.finish()
+    except ValueError as exc:  # finish() refuses only a record too short for one fit
+        return SkippedRun(source=task.source, n_samples=n, reason=str(exc))
+    b = result.batch
+    w = result.windows
+    empty = np.zeros((0, spec.n_params))
+    return RunEstimates(
+        source=task.source,
+        labels=b.labels,
+        units=_force_units(b.units, spec, force_units),
+        axis_names=spec.axis_names,
+        axis_units=task.plan.axis_units,
+        t_first=t_first,
+        t_last=t_last,
+        n_samples=n,
+        dt=float(dt),
+        theta=b.theta.copy(),
+        std=std_from_covariance(b.covariance),
+        excitation=b.excitation.copy(),
+        relative_error=float(b.relative_error),
+        t_start=float(b.t_start),
+        t_end=float(b.t_end),
+        column_mean_square=b.column_mean_square.copy(),
+        window_t_start=np.zeros(0) if w is None else w.t_start.copy(),
+        window_t_end=np.zeros(0) if w is None else w.t_end.copy(),
+        window_theta=empty if w is None else w.theta.copy(),
+        window_std=empty if w is None else std_from_covariance(w.covariance),
+        window_excitation=empty if w is None else w.excitation.copy(),
+        window_relative_error=np.zeros(0) if w is None else w.relative_error.copy(),
+    )
+
+
+_STANDARD_FORCE = {"m": "N", "rad": "N m"}
+
+
+def _force_units(units: tuple[str, ...], spec: RegressorSpec,
+                 force_units: tuple[str, ...]) -> tuple[str, ...]:
+    """Parameter units when a recording's force is not in N / N m (e.g. a current in A):
+    the force unit replaces N (N m) in each unit; inertias become <unit> s^2/m (s^2/rad)."""
+    axis_units = dict(zip(spec.axis_names, spec.axis_units, strict=True))
+    force = dict(zip(spec.axis_names, force_units, strict=True))
+    if all(force[a] == _STANDARD_FORCE[u] for a, u in axis_units.items()):
+        return units
+    out = []
+    for label, unit in zip(spec.param_labels, units, strict=True):
+        axis = next((a for a in spec.axis_names if label.endswith("_" + a)), None)
+        if axis is None or force[axis] == _STANDARD_FORCE[axis_units[axis]]:
+            out.append(unit)
+            continue
+        std, fu = _STANDARD_FORCE[axis_units[axis]], force[axis]
+        if unit.startswith("kg"):
+            out.append(f"{fu} s^2/{axis_units[axis]}")
+        else:
+            out.append(unit.replace(std, fu, 1))
+    return tuple(out)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class SkippedRun:
+    """A recording left out of the history: too short to identify."""
+
+    source: RecordingSource
+    n_samples: int
+    reason: str
+
+
+def std_from_covariance(covariance: FloatArray) -> FloatArray:
+    """Standard deviations from covariances (..., p, p); a negative diagonal (round-off
+    in a nearly singular window) means no information: inf."""
+    diag = np.diagonal(covariance, axis1=-2, axis2=-1)
+    return np.where(diag >= 0.0, np.sqrt(np.abs(diag)), np.inf)
+
+
+# -- running tasks ----------------------------------------------------------------------
+def _default_workers() -> int:
+    from .service import default_workers
+
+    return default_workers()
+
+
+def run_tasks(tasks: Sequence[IdentifyTask], *, scheduler: object, workers: int | None,
+               progress: Callable[[float], None] | None,
+               rows: Sequence[int | None] | None = None) -> list[RunEstimates | SkippedRun]:
+    """Identify every task: in this process, in `workers` local processes or on the
+    Dask cluster `scheduler`; results in task order, whatever ran them."""
+    if scheduler is not None:
+        return _run_dask(tasks, scheduler, progress)
+    n_workers = _default_workers() if workers is None else int(workers)
+    if n_workers < 1:
+        msg = f"workers must be >= 1 [processes], got {workers!r}"
+        raise ValueError(msg)
+    if n_workers == 1 or len(tasks) == 1:
+        out = []
+        for k, task in enumerate(tasks):
+            total = None if rows is None else rows[k]
+            done = [0]
+
+            def step(n: int, k: int = k, total: int | None = total, done: list = done) -> None:
+                done[0] += n
+                if progress is not None and total:
+                    progress(k + min(done[0] / total, 0.999))
+
+            out.append(identify_task(task, step))
+            if progress is not None:
+                progress(k + 1.0)
+        return out
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    results: list[RunEstimates | SkippedRun | None] = [None] * len(tasks)
+    with ProcessPoolExecutor(max_workers=min(n_workers, len(tasks))) as pool:
+        futures = {pool.submit(identify_task, task): k for k, task in enumerate(tasks)}
+        n_done = 0
+        try:
+            for fut in as_completed(futures):
+                results[futures[fut]] = fut.result()
+                n_done += 1
+                if progress is not None:
+                    progress(float(n_done))
+        except BaseException:
+            for fut in futures:
+                fut.cancel()
+            raise
+    return [r for r in results if r is not None]
+
+
+def _run_dask(tasks: Sequence[IdentifyTask], scheduler: object,
+              progress: Callable[[float], None] | None) -> list[RunEstimates | SkippedRun]:
+    try:
+        from dask.distributed import Client
+    except ImportError as exc:
+        msg = ("scheduler: running on a Dask cluster needs the optional dependency "
+               "dask[distributed] (pip install 'torquewatch[dask]')")
+        raise ImportError(msg) from exc
+    own = not isinstance(scheduler, Client)
+    if own:
+        try:
+            client = Client(str(scheduler), timeout="10s", set_as_default=False)
+        except (OSError, TimeoutError, ValueError) as exc:
+            msg = f"scheduler {scheduler!r}: cannot connect to the Dask scheduler: {exc}"
+            raise ValueError(msg) from None
+    else:
+        client = scheduler
+    try:
+        futures = client.map(identify_task, list(tasks), pure=False)
+        results: list[RunEstimates | SkippedRun] = []
+        try:
+            for fut in futures:  # in task order (the cluster runs them in parallel)
+                results.append(fut.result())
+                if progress is not None:
+                    progress(float(len(results)))
+        except BaseException:
+            client.cancel(futures)
+            raise
+        return results
+    finally:
+        if own:
+            client.close()
+
+
+__all__ = [
+    "IdentifyTask",
+    "RunEstimates",
+    "SkippedRun",
+    "identify_task",
+    "run_tasks",
+    "std_from_covariance",
+]
