@@ -30,6 +30,13 @@ the service carries the same tables). Every table and key is optional::
     [baseline]
     fraction = 0.25                  # of the history's estimates
     min_samples = 20
+    duration = 30.0                  # [s] of excited operation that calibrate the
+                                     # monitor (streams: the service; analyze: the
+                                     # baseline stretch of the history)
+
+    [controller]                     # the machine's own controller, for the
+    kind = "cascade_pp"              # simulation check of ``explain``; kept as a
+    kp = 50.0                        # read-only mapping, validated by its consumer
 
     [monitor]                        # monitor.MonitorSettings
     parameters = ["coulomb", "viscous", "periodic"]
@@ -83,7 +90,7 @@ DEFAULT_MODEL_PARAMETERS: tuple[str, ...] = ("inertia", "coulomb", "viscous")
 
 _MONITOR_FIXED = {
     "sample_period": "set by the analysis: one monitored sample per estimate",
-    "baseline_duration": "set by the analysis from the [baseline] table",
+    "baseline_duration": "set by the analysis; give [baseline] duration instead",
 }
 
 
@@ -240,8 +247,16 @@ class MachineConfig:
         Least fraction of the estimates in the baseline, in (0, 1); default 0.25.
     baseline_min_samples : int
         Least number of estimates in the baseline, >= 2; default 20.
+    baseline_duration : float, optional
+        Seconds of excited operation that calibrate the monitor [s], > 0: for a stream
+        (the service) the first `baseline_duration` seconds of excited operation, for
+        ``analyze`` the baseline stretch of the history; None: chosen by the consumer.
     monitor : MonitorSettings
         Monitor settings; ``sample_period`` must be None (one sample per estimate).
+    controller : mapping, optional
+        The ``[controller]`` table as a read-only mapping (nested tables read-only too,
+        arrays as tuples); its content is validated by its consumer (``explain``'s
+        simulation check). None: no table.
     causes : CauseTable, optional
         Determination table; None: the monitor's default.
     source : str
@@ -252,6 +267,9 @@ class MachineConfig:
     >>> c = MachineConfig()
     >>> c.window, c.monitor.sample_period, c.model.fitted_parameters
     (5.0, None, ('inertia', 'coulomb', 'viscous'))
+    >>> c = MachineConfig(baseline_duration=30.0, controller={"kind": "pid", "kp": [1, 2]})
+    >>> c.baseline_duration, c.controller["kp"], c.controller is not None
+    (30.0, (1, 2), True)
     """
 
     model: ModelConfig = field(default_factory=ModelConfig)
@@ -261,7 +279,9 @@ class MachineConfig:
     reference_duration: float = 300.0
     baseline_fraction: float = 0.25
     baseline_min_samples: int = 20
+    baseline_duration: float | None = None
     monitor: MonitorSettings = field(default_factory=_default_monitor_settings)
+    controller: Mapping[str, object] | None = None
     causes: CauseTable | None = None
     source: str = "defaults"
 
@@ -281,6 +301,14 @@ class MachineConfig:
         if isinstance(n, bool) or not isinstance(n, int) or n < 2:
             msg = f"baseline_min_samples must be an integer >= 2, got {n!r}"
             raise ValueError(msg)
+        if self.baseline_duration is not None:
+            object.__setattr__(self, "baseline_duration", _positive_float(
+                self.baseline_duration, "baseline_duration", "[s]"))
+        if self.controller is not None:
+            if not isinstance(self.controller, Mapping):
+                msg = f"controller must be a table, got {type(self.controller).__name__}"
+                raise ValueError(msg)
+            object.__setattr__(self, "controller", _frozen(self.controller, "controller"))
         if not isinstance(self.monitor, MonitorSettings):
             msg = f"monitor must be a MonitorSettings, got {type(self.monitor).__name__}"
             raise TypeError(msg)
@@ -304,9 +332,35 @@ class MachineConfig:
             "identification": {"window": self.window, "chunk_rows": self.chunk_rows,
                                "reference_duration": self.reference_duration},
             "baseline": {"fraction": self.baseline_fraction,
-                         "min_samples": self.baseline_min_samples},
+                         "min_samples": self.baseline_min_samples,
+                         "duration": self.baseline_duration},
             "monitor": self.monitor.to_dict(),
+            "controller": None if self.controller is None else _thawed(self.controller),
         }
+
+
+def _frozen(value: object, name: str) -> object:
+    """Read-only copy of a TOML value: tables as MappingProxyType, arrays as tuples."""
+    if isinstance(value, Mapping):
+        out = {}
+        for k, x in value.items():
+            if not isinstance(k, str):
+                msg = f"{name}: keys must be text, got {k!r}"
+                raise ValueError(msg)
+            out[k] = _frozen(x, f"{name}.{k}")
+        return MappingProxyType(out)
+    if isinstance(value, list | tuple):
+        return tuple(_frozen(x, f"{name}[{i}]") for i, x in enumerate(value))
+    return value
+
+
+def _thawed(value: object) -> object:
+    """Plain dicts and lists of a value made by :func:`_frozen` (for JSON)."""
+    if isinstance(value, Mapping):
+        return {k: _thawed(x) for k, x in value.items()}
+    if isinstance(value, tuple):
+        return [_thawed(x) for x in value]
+    return value
 
 
 def _check_unit(unit: object, name: str) -> None:
@@ -330,7 +384,8 @@ def _positive_float(x: object, name: str, unit: str) -> float:
     return value
 
 
-_TABLES = ("model", "filters", "identification", "baseline", "monitor", "causes")
+_TABLES = ("model", "filters", "identification", "baseline", "monitor", "controller",
+           "causes")
 
 
 def _build(cls: type, values: dict[str, object], where: str, table: str) -> object:
@@ -380,7 +435,7 @@ def machine_config_from_mapping(data: Mapping[str, object], *,
     base = toml_table(data, "baseline", where)
     for table, values, known in (("identification", ident,
                                   ("window", "chunk_rows", "reference_duration")),
-                                 ("baseline", base, ("fraction", "min_samples"))):
+                                 ("baseline", base, ("fraction", "min_samples", "duration"))):
         extra = sorted(set(values) - set(known))
         if extra:
             msg = f"{where}: [{table}] unknown key(s) {extra}; known: {sorted(known)}"
@@ -409,8 +464,13 @@ def machine_config_from_mapping(data: Mapping[str, object], *,
         except (TypeError, ValueError) as exc:
             msg = f"{where}: [causes] {exc}"
             raise ValueError(msg) from None
+    controller_t = data.get("controller")
+    if controller_t is not None and not isinstance(controller_t, Mapping):
+        msg = f"{where}: [controller] must be a table"
+        raise ValueError(msg)
     values: dict[str, object] = {"model": model, "filters": filters, "monitor": monitor,
-                                 "causes": causes, "source": where}
+                                 "causes": causes, "source": where,
+                                 "controller": controller_t}
     for key in ("window", "chunk_rows", "reference_duration"):
         if key in ident:
             values[key] = ident[key]
@@ -418,11 +478,14 @@ def machine_config_from_mapping(data: Mapping[str, object], *,
         values["baseline_fraction"] = base["fraction"]
     if "min_samples" in base:
         values["baseline_min_samples"] = base["min_samples"]
+    if "duration" in base:
+        values["baseline_duration"] = base["duration"]
     try:
         return MachineConfig(**values)  # type: ignore[arg-type]
     except (TypeError, ValueError) as exc:
         table = "monitor" if "monitor" in str(exc) else (
-            "baseline" if "baseline" in str(exc) else "identification")
+            "baseline" if "baseline" in str(exc) else (
+                "controller" if "controller" in str(exc) else "identification"))
         msg = f"{where}: [{table}] {exc}"
         raise ValueError(msg) from None
 

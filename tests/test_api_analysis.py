@@ -353,6 +353,13 @@ def test_config_defaults_and_keys(tmp_path) -> None:
         ("[monitor]\nsample_period = 0.1\n", r"\[monitor\] key 'sample_period' cannot be set"),
         ("[monitor]\nparameters = ['periodic']\n", r"include none of the fitted model"),
         ("[model\n", r"m\.toml: not valid TOML"),
+        ("[baseline]\nduration = -5.0\n",
+         r"m\.toml: \[baseline\] baseline_duration must be > 0 \[s\]"),
+        ("[baseline]\nduration = 'long'\n", r"\[baseline\] baseline_duration must be a number"),
+        ("[baseline]\nlength = 5.0\n", r"\[baseline\] unknown key\(s\) \['length'\]"),
+        ("controller = 3\n", r"m\.toml: \[controller\] must be a table"),
+        ("[controller]\nkind = 'pid'\n[monitor]\nbaseline_duration = 9.0\n",
+         r"\[monitor\] key 'baseline_duration' cannot be set: .*\[baseline\] duration"),
     ],
 )
 def test_bad_config_names_file_table_and_key(tmp_path, text, match) -> None:
@@ -360,6 +367,31 @@ def test_bad_config_names_file_table_and_key(tmp_path, text, match) -> None:
     path.write_text(text)
     with pytest.raises(ValueError, match=match):
         load_machine_config(path)
+
+
+def test_config_baseline_duration_and_controller_table(tmp_path) -> None:
+    path = tmp_path / "machine.toml"
+    path.write_text("[baseline]\nduration = 30\n[controller]\nkind = 'cascade_pp'\n"
+                    "kp = [40.0, 50.0]\n[controller.filter]\ncutoff = 200.0\n")
+    c = load_machine_config(path)
+    assert c.baseline_duration == 30.0 and isinstance(c.baseline_duration, float)
+    assert c.controller["kind"] == "cascade_pp" and c.controller["kp"] == (40.0, 50.0)
+    assert c.controller["filter"]["cutoff"] == 200.0
+    with pytest.raises(TypeError):
+        c.controller["kind"] = "pid"  # read-only
+    with pytest.raises(TypeError):
+        c.controller["filter"]["cutoff"] = 1.0
+    doc = c.to_dict()
+    assert doc["baseline"]["duration"] == 30.0
+    assert doc["controller"] == {"kind": "cascade_pp", "kp": [40.0, 50.0],
+                                 "filter": {"cutoff": 200.0}}
+    plain = machine_config_from_mapping({})
+    assert plain.controller is None and plain.baseline_duration is None
+    assert plain.to_dict()["controller"] is None
+    with pytest.raises(ValueError, match="controller must be a table, got int"):
+        MachineConfig(controller=3)
+    with pytest.raises(ValueError, match=r"baseline_duration must be > 0 \[s\], got 0"):
+        MachineConfig(baseline_duration=0)
 
 
 def test_model_config_checks_values() -> None:
