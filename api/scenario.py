@@ -8,17 +8,26 @@ A scenario file (every table optional; defaults are the paper's XY-table setup):
     coulomb_y = 5.0
 
     [trajectory]
-    kind = "circle"                # circle | point_to_point | multisine
+    kind = "circle"                # circle | varying_circle | point_to_point | multisine | mixed
     radius = 0.2                   # [m]; other keys: the trajectory's fields
     angular_velocity = 3.14159     # [rad/s]
+    # kind = "mixed" takes its segments as an array of tables, each with a kind and a
+    # duration [s] besides that trajectory's fields, and an optional blend_time [s]:
+    # segments = [{kind = "circle", duration = 12.0}, {kind = "multisine", duration = 8.0}]
 
     [controller]
-    kind = "adaptive"              # adaptive | pd (adaptation off, theta_hat = 0)
+    kind = "adaptive"              # adaptive | pd (adaptation off, theta_hat = 0) | pid | pd_ff
     lam = 30.0                     # [1/s]
     k_v = [300.0, 100.0]           # [N s/m] per axis
     adaptation_rate = 2.0          # [1/s]
     ridge = 0.05
     initial = "nominal"            # nominal | zero | a fraction of nominal (0.8)
+    # pid / pd_ff (plant.controllers, a conventional drive; no estimates are logged):
+    # kp = [9000.0, 3000.0]        # [N/m], default lam * k_v (the adaptive law's PD part)
+    # kd = [300.0, 100.0]          # [N s/m], default k_v
+    # ki = [67500.0, 22500.0]      # [N/(m s)] (pid), default kp * lam / 4
+    # feed_forward = true          # pid: nominal feed-forward (pd_ff always has it)
+    # integral_limit = 50.0        # [N] (pid), largest integral force
 
     [simulation]
     duration = 20.0                # [s]
@@ -50,11 +59,12 @@ import pandas as pd
 from estimator.excitation import excitation, record_reference
 from estimator.regressor import ModelStructure
 from estimator.slotine_li import SlotineLiController, SlotineLiGains, task_gains
+from plant.controllers import PDController, PIDController
 from plant.faults import Fault, fault_from_mapping
 from plant.model import PlantParams, two_link_arm, with_overrides, xy_table, xy_table_realistic
 from plant.recording import Samples
 from plant.sim import PlantSim, SimResult, Trajectory, simulate
-from plant.trajectories import Circle, MultiSine, PointToPoint
+from plant.trajectories import Circle, Mixed, MultiSine, PointToPoint, VaryingCircle
 
 from ._toml import load_toml, table
 from ._types import FloatArray
@@ -67,9 +77,12 @@ PLANT_PRESETS: dict[str, Callable[..., PlantParams]] = {
 }
 TRAJECTORIES: dict[str, type] = {
     "circle": Circle,
+    "varying_circle": VaryingCircle,
     "point_to_point": PointToPoint,
     "multisine": MultiSine,
+    "mixed": Mixed,
 }
+CONTROLLER_KINDS: tuple[str, ...] = ("adaptive", "pd", "pid", "pd_ff")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -83,10 +96,26 @@ class ControllerConfig:
     ridge: float = 0.05
     initial: str | float = "nominal"
     bounds: bool = True
+    # conventional drives (kind pid / pd_ff); None: derived from lam and k_v
+    kp: tuple[float, ...] | None = None  # [N/m]
+    ki: tuple[float, ...] | None = None  # [N/(m s)]
+    kd: tuple[float, ...] | None = None  # [N s/m]
+    feed_forward: bool = True  # pid: nominal feed-forward on (pd_ff: always)
+    integral_limit: float = 50.0  # [N]
 
     def __post_init__(self) -> None:
-        if self.kind not in ("adaptive", "pd"):
-            msg = f"controller.kind must be 'adaptive' or 'pd', got {self.kind!r}"
+        if self.kind not in CONTROLLER_KINDS:
+            msg = f"controller.kind must be one of {CONTROLLER_KINDS}, got {self.kind!r}"
+            raise ValueError(msg)
+        for name in ("kp", "ki", "kd"):
+            value = getattr(self, name)
+            if value is not None and (
+                not value or any(not (math.isfinite(v) and v >= 0) for v in value)
+            ):
+                msg = f"controller.{name} must be finite values >= 0 per axis, got {value!r}"
+                raise ValueError(msg)
+        if not self.integral_limit > 0:
+            msg = f"controller.integral_limit must be > 0 [N], got {self.integral_limit!r}"
             raise ValueError(msg)
         if isinstance(self.initial, str) and self.initial not in ("nominal", "zero"):
             msg = (
@@ -99,6 +128,27 @@ class ControllerConfig:
         ):
             msg = f"controller.initial as a fraction of nominal must be >= 0, got {self.initial!r}"
             raise ValueError(msg)
+
+
+def servo_gains(cfg: ControllerConfig, n_dof: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(kp, ki, kd) per axis for a pid / pd_ff controller, (n_dof,) each.
+
+    Defaults follow the adaptive law's PD part f = K_v (de + Lambda e): kp = lam k_v,
+    kd = k_v, and ki = kp lam / 4 (integral time 4 / lam, slower than the position
+    loop's 1 / lam so it does not cost phase margin).
+
+    Examples
+    --------
+    >>> kp, ki, kd = servo_gains(ControllerConfig(kind="pid"), 2)
+    >>> kp.tolist(), ki.tolist(), kd.tolist()
+    ([9000.0, 3000.0], [67500.0, 22500.0], [300.0, 100.0])
+    """
+    per_axis = lambda v: np.broadcast_to(np.asarray(v, dtype=float), (n_dof,)).copy()  # noqa: E731
+    k_v = per_axis(cfg.k_v)
+    kp = per_axis(cfg.kp) if cfg.kp is not None else cfg.lam * k_v
+    kd = per_axis(cfg.kd) if cfg.kd is not None else k_v
+    ki = per_axis(cfg.ki) if cfg.ki is not None else kp * cfg.lam / 4.0
+    return kp, ki, kd
 
 
 def _default_trajectory() -> Trajectory:
@@ -126,10 +176,12 @@ class Scenario:
         if self.trajectory.n_dof != self.plant.n_dof:
             msg = f"trajectory has {self.trajectory.n_dof} axes, the plant {self.plant.n_dof}"
             raise ValueError(msg)
-        if len(self.controller.k_v) not in (1, self.plant.n_dof):
-            n = self.plant.n_dof
-            msg = f"controller.k_v needs 1 or {n} values, got {len(self.controller.k_v)}"
-            raise ValueError(msg)
+        for name in ("k_v", "kp", "ki", "kd"):
+            value = getattr(self.controller, name)
+            if value is not None and len(value) not in (1, self.plant.n_dof):
+                n = self.plant.n_dof
+                msg = f"controller.{name} needs 1 or {n} values, got {len(value)}"
+                raise ValueError(msg)
 
     def structure(self) -> ModelStructure:
         """The estimator's model for this plant (spatial frequency: a design constant)."""
@@ -159,6 +211,38 @@ def _construct(cls: type, values: dict[str, object], where: str) -> object:
     except (TypeError, ValueError) as exc:
         msg = f"{where}: {exc}"
         raise ValueError(msg) from None
+
+
+def _trajectory(kind: str, values: dict[str, object], where: str) -> Trajectory:
+    """A trajectory of `kind` from its keys; ``mixed`` builds its segments first."""
+    if kind != "mixed":
+        return _construct(TRAJECTORIES[kind], values, where)  # type: ignore[return-value]
+    raw = values.pop("segments", None)
+    segments = []
+    if raw is not None:
+        if not isinstance(raw, list) or not raw:
+            msg = f"{where}: segments must be a non-empty array of tables, got {raw!r}"
+            raise ValueError(msg)
+        for i, item in enumerate(raw):
+            here = f"{where} segments[{i}]"
+            if not isinstance(item, Mapping):
+                msg = f"{here}: must be a table with kind and duration, got {item!r}"
+                raise ValueError(msg)
+            item = dict(item)
+            seg_kind = item.pop("kind", None)
+            duration = item.pop("duration", None)
+            if seg_kind not in TRAJECTORIES or seg_kind == "mixed":
+                known = sorted(k for k in TRAJECTORIES if k != "mixed")
+                msg = f"{here}: kind must be one of {known}, got {seg_kind!r}"
+                raise ValueError(msg)
+            if not isinstance(duration, int | float) or isinstance(duration, bool):
+                msg = f"{here}: duration [s] must be a number, got {duration!r}"
+                raise ValueError(msg)
+            segments.append((_trajectory(str(seg_kind), item, here), float(duration)))
+    values = dict(values)
+    if segments:
+        values["segments"] = tuple(segments)
+    return _construct(Mixed, values, where)  # type: ignore[return-value]
 
 
 def scenario_from_mapping(data: Mapping[str, object], *, where: str = "scenario") -> Scenario:
@@ -192,7 +276,7 @@ def scenario_from_mapping(data: Mapping[str, object], *, where: str = "scenario"
     if kind == "multisine" and plant.mechanism == "two_link_arm":
         traj_t.setdefault("center", [0.3, 0.8])
         traj_t.setdefault("amplitude", [0.6, 0.6])
-    trajectory = _construct(TRAJECTORIES[str(kind)], traj_t, f"{where}: [trajectory]")
+    trajectory = _trajectory(str(kind), traj_t, f"{where}: [trajectory]")
     ctl_t = table(data, "controller", where)
     ctl_t.setdefault(
         "k_v", [300.0, 100.0] if plant.mechanism == "xy_table" else [20.0] * plant.n_dof
@@ -248,7 +332,7 @@ def controller_gains(scenario: Scenario, structure: ModelStructure) -> SlotineLi
 def initial_theta(scenario: Scenario, structure: ModelStructure) -> FloatArray:
     """theta_hat(0) (n_params,) as the scenario asks: nominal, zero or a fraction."""
     initial = scenario.controller.initial
-    if scenario.controller.kind == "pd" or initial == "zero":
+    if scenario.controller.kind != "adaptive" or initial == "zero":
         return np.zeros(structure.n_params)
     theta, _ = nominal_theta(scenario.plant, structure, scenario.trajectory)
     return theta if initial == "nominal" else float(initial) * theta
@@ -256,9 +340,26 @@ def initial_theta(scenario: Scenario, structure: ModelStructure) -> FloatArray:
 
 def build_controller(
     scenario: Scenario, structure: ModelStructure, theta0: FloatArray
-) -> SlotineLiController:
-    """The scenario's controller; theta0 is (n_params,) or (n_runs, n_params)."""
+) -> SlotineLiController | PIDController | PDController:
+    """The scenario's controller; theta0 is (n_params,) or (n_runs, n_params).
+
+    ``adaptive`` and ``pd``: the Slotine-Li controller (adaptation on or off). ``pid``
+    and ``pd_ff``: a conventional drive (:mod:`plant.controllers`) whose nominal
+    feed-forward uses the scenario's healthy plant (theta0 is not used).
+    """
     cfg = scenario.controller
+    if cfg.kind in ("pid", "pd_ff"):
+        kp, ki, kd = servo_gains(cfg, scenario.plant.n_dof)
+        if cfg.kind == "pd_ff":
+            return PDController(kp=kp, kd=kd, params=scenario.plant)
+        return PIDController(
+            kp=kp,
+            ki=ki,
+            kd=kd,
+            params=scenario.plant if cfg.feed_forward else None,
+            dt=scenario.dt,
+            integral_limit=cfg.integral_limit,
+        )
     return SlotineLiController(
         structure,
         controller_gains(scenario, structure),
