@@ -1127,11 +1127,43 @@ class IdentificationStream:
             filters=self.filters,
         )
 
+    def take_windows(self) -> WindowedResult:
+        """The windows completed since the previous call, handed over and dropped.
+
+        A window is complete when a prepared sample of a later window has arrived (the
+        open window is kept). For a service that monitors the windows as they come and
+        saves the stream between chunks; :meth:`finish` then reports only the windows
+        not yet taken. The estimates are those :meth:`finish` would give (the same
+        arithmetic, row by row).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> s = ModelStructure(axis_names=("x",), spatial_frequency=(1.0,), periodic=False)
+        >>> t = np.arange(0.0, 12.0, 0.001)
+        >>> q = (0.1 * np.sin(2 * np.pi * 0.5 * t))[:, None]
+        >>> dq, ddq = np.gradient(q, t, axis=0), np.gradient(np.gradient(q, t, axis=0), t, axis=0)
+        >>> f = s.regressor(q, dq, dq, ddq) @ np.array([4.0, 5.0, 0.0, 20.0])
+        >>> stream = IdentificationStream(s, dt=0.001, window=5.0, forgetting_time=None)
+        >>> stream.update(t, q, f)
+        >>> w = stream.take_windows()
+        >>> w.t_start.size, stream.take_windows().t_start.size
+        (2, 0)
+        """
+        if self.window is None:
+            msg = "take_windows() needs a window (this stream was made with window=None)"
+            raise RuntimeError(msg)
+        rows, self._win_rows = self._win_rows, []
+        return self._windows_from_rows(rows)
+
     def _window_result(self) -> WindowedResult:
         rows = list(self._win_rows)
         part = self._win_partial
         if part is not None and self._window_full_enough(part[2]):
             rows.append(part[1:])
+        return self._windows_from_rows(rows)
+
+    def _windows_from_rows(self, rows: list) -> WindowedResult:
         p, n_dof = self.spec.n_params, self.spec.n_dof
         if rows:
             s = np.stack([r[0] for r in rows])

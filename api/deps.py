@@ -1,0 +1,58 @@
+"""FastAPI dependencies of the service: the app's resources and the API-key check.
+
+``Authorization: Bearer KEY``: no or an unknown (or revoked) key gives 401, a key whose
+role is below the endpoint's gives 403 (roles read < write < admin).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from fastapi import Depends, HTTPException, Request
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+
+from .keys import lookup_key, role_allows
+from .store import Store
+from .stream import StreamService
+
+_bearer = HTTPBearer(auto_error=False, description="API key: Authorization: Bearer KEY")
+
+
+@dataclass
+class Resources:
+    """What the routes share: the store, the stream service, the data folder."""
+
+    store: Store
+    service: StreamService
+    data_dir: Path
+    jobs: object | None = None
+
+
+def resources(request: Request) -> Resources:
+    """The app's :class:`Resources`."""
+    return request.app.state.resources
+
+
+def require(role: str) -> Callable[..., str]:
+    """Dependency: a valid key with at least `role`; returns the key's role."""
+
+    def check(creds: HTTPAuthorizationCredentials | None = Depends(_bearer),  # noqa: B008
+              res: Resources = Depends(resources)) -> str:  # noqa: B008
+        if creds is None or not creds.credentials:
+            raise HTTPException(401, "an API key is required: Authorization: Bearer KEY",
+                                headers={"WWW-Authenticate": "Bearer"})
+        got = lookup_key(res.store, creds.credentials)
+        if got is None:
+            raise HTTPException(401, "invalid or revoked API key",
+                                headers={"WWW-Authenticate": "Bearer"})
+        if not role_allows(got, role):
+            raise HTTPException(403, f"this endpoint needs the {role} role; the key has {got}")
+        return got
+
+    check.__name__ = f"require_{role}"
+    return check
+
+
+__all__ = ["Resources", "require", "resources"]

@@ -1,0 +1,620 @@
+"""Per-machine streaming: incremental identification and monitoring, persisted per batch.
+
+A machine is fed one of two ways (fixed by its first accepted batch):
+
+``samples``
+    t, q, f per axis: an :class:`estimator.identify.IdentificationStream` (the model of
+    the machine config, :func:`api.machine_config.model_plan`) gives one estimate per
+    identification window of ``[identification] window`` seconds, on the grid of the
+    stream's first sample, exactly the windows ``analyze`` gives on the same recording.
+    Each completed window feeds the :class:`monitor.Monitor` once (time = the window's
+    midpoint, weight = the estimate's variance, a parameter with infinite std counts as
+    not excited), as ``analyze`` does. The sampling period is that of the first batch.
+    Excitation is relative to the stream's own mean square up to the window (a stream
+    has no "first 300 s" to look ahead to, as analyze's reference does); it only gates
+    the monitor (threshold 0.05), so on excited motion the alarms are the same.
+``estimates``
+    t and theta_hat per label (with optional variance and excitation), from a drive's
+    own adaptive controller: every sample updates the monitor.
+
+The monitor's baseline is the first ``[baseline] duration`` seconds of the stream (the
+monitor's own ``baseline_duration`` when the config does not set one).
+
+State: the identification stream is saved as a pickle (its arrays and counters, exact
+to the bit) and the monitor as its own JSON form (:meth:`monitor.Monitor.to_json`, an
+exact round trip). :class:`StreamService` writes both, with the batch's estimates,
+alarms and the recomputed health document, in one transaction per batch, so that a
+batch acknowledged with 2xx is never lost and a restarted service continues exactly
+where it stopped.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import pickle
+import threading
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import sqlalchemy as sa
+
+from estimator.identify import IdentificationStream
+from monitor import Monitor
+
+from ._json import json_clean
+from ._types import FloatArray
+from .machine_config import MachineConfig, machine_config_from_mapping, model_plan
+from .store import Store, alarms, estimates, machines
+
+#: Layout of the pickled identification state (bump when IdentificationStream changes).
+STREAM_STATE_VERSION = 1
+_RETRIES = 50
+
+
+class BatchError(ValueError):
+    """A rejected batch: `loc` names the field (and index), `msg` what is wrong."""
+
+    def __init__(self, loc: Sequence[str | int], msg: str) -> None:
+        super().__init__(msg)
+        self.loc = tuple(loc)
+        self.msg = msg
+
+
+class NotFound(KeyError):
+    """Unknown machine or alarm."""
+
+
+class Conflict(ValueError):
+    """The request conflicts with the resource's state (409)."""
+
+
+# -- per-machine state ------------------------------------------------------------------
+def monitor_settings(config: MachineConfig):  # noqa: ANN201 (MonitorSettings)
+    """The monitor settings of a stream: the config's, baseline from [baseline] duration."""
+    if config.baseline_duration is None:
+        return config.monitor
+    return replace(config.monitor, baseline_duration=config.baseline_duration)
+
+
+def _axis_units(config: MachineConfig, axes: Sequence[str]) -> tuple[str, ...]:
+    units = config.model.axis_units
+    if units is None:
+        return tuple("m" for _ in axes)
+    if isinstance(units, str):
+        return tuple(units for _ in axes)
+    return tuple(str(units.get(a, "m")) for a in axes)
+
+
+@dataclass(eq=False)
+class MachineState:
+    """The in-memory state of one machine's stream (see the module doc)."""
+
+    config: MachineConfig
+    mode: str | None = None
+    axes: tuple[str, ...] | None = None
+    stream: IdentificationStream | None = None
+    monitor: Monitor | None = None
+    t_last: float | None = None
+    n_samples: int = 0
+    units: tuple[str, ...] = ()
+    extra: dict = field(default_factory=dict)
+
+    # -- persistence --------------------------------------------------------------------
+    def dump_stream(self) -> bytes | None:
+        """Pickle of the identification state (None before the first samples batch)."""
+        if self.stream is None and self.mode is None:
+            return None
+        return pickle.dumps({"version": STREAM_STATE_VERSION, "axes": self.axes,
+                             "stream": self.stream, "units": self.units},
+                            protocol=pickle.HIGHEST_PROTOCOL)
+
+    def dump_monitor(self) -> str | None:
+        """The monitor's JSON state (None before the first estimates)."""
+        return None if self.monitor is None else self.monitor.to_json()
+
+    @classmethod
+    def load(cls, config: MachineConfig, mode: str | None, stream_state: bytes | None,
+             monitor_state: str | None, t_last: float | None, n_samples: int) -> MachineState:
+        """Rebuild from the stored columns."""
+        st = cls(config=config, mode=mode, t_last=t_last, n_samples=int(n_samples))
+        if stream_state is not None:
+            d = pickle.loads(stream_state)  # noqa: S301 (written by this service only)
+            if d.get("version") != STREAM_STATE_VERSION:
+                msg = (f"stream state version {d.get('version')!r} is not supported "
+                       f"(this torquewatch reads {STREAM_STATE_VERSION})")
+                raise ValueError(msg)
+            st.axes, st.stream, st.units = d["axes"], d["stream"], tuple(d["units"])
+        if monitor_state is not None:
+            st.monitor = Monitor.from_json(monitor_state)
+        return st
+
+    # -- samples ------------------------------------------------------------------------
+    def _configured_axes(self) -> tuple[str, ...] | None:
+        if self.axes is not None:
+            return self.axes
+        return None if self.config.model.axes is None else tuple(self.config.model.axes)
+
+    def ingest_samples(self, t: FloatArray, axes: Mapping[str, Mapping[str, object]]
+                       ) -> tuple[list[dict], list]:
+        """Validate and consume a samples batch; returns (estimate rows, changed alarms).
+
+        Raises BatchError (nothing consumed) on bad input.
+        """
+        if self.mode == "estimates":
+            raise BatchError(("body",), "this machine is fed estimates (POST .../estimates); "
+                             "samples batches are refused")
+        n = _check_times(t, self.t_last)
+        want = self._configured_axes()
+        names = tuple(axes)
+        if not names:
+            raise BatchError(("body", "axes"), "at least one axis is required")
+        if want is not None:
+            for a in names:
+                if a not in want:
+                    raise BatchError(("body", "axes", a),
+                                     f"unknown axis {a!r}; this machine has axes {list(want)}")
+            for a in want:
+                if a not in axes:
+                    raise BatchError(("body", "axes", a), f"axis {a!r} is missing")
+        order = want if want is not None else names
+        q = np.empty((n, len(order)))
+        f = np.empty((n, len(order)))
+        for j, a in enumerate(order):
+            ax = axes[a]
+            for name in ("q", "f", "v", "q_ref"):
+                col = ax.get(name)
+                if col is None:
+                    continue
+                arr = _finite_vector(col, ("body", "axes", a, name))
+                if arr.shape[0] != n:
+                    raise BatchError(("body", "axes", a, name),
+                                     f"has {arr.shape[0]} values, t has {n}")
+                if name == "q":
+                    q[:, j] = arr
+                elif name == "f":
+                    f[:, j] = arr
+        if self.stream is None:
+            if n < 2:
+                raise BatchError(("body", "t"), "the first batch needs at least 2 samples "
+                                 "(it sets the sampling period)")
+            dt = float((t[-1] - t[0]) / (n - 1))
+            try:
+                units = _axis_units(self.config, order)
+                plan = model_plan(self.config, order, units, where="machine config")
+                stream = IdentificationStream(plan.spec(), dt=dt, filters=self.config.filters,
+                                              window=self.config.window, forgetting_time=None)
+                labels = stream.spec.param_labels
+                mon = Monitor(labels, settings=monitor_settings(self.config),
+                              causes=self.config.causes, axes=order)
+            except ValueError as exc:
+                raise BatchError(("body", "axes"), str(exc)) from None
+            try:
+                stream.update(t, q, f)
+            except ValueError as exc:
+                raise BatchError(("body", "t"), str(exc)) from None
+            self.stream, self.monitor, self.axes, self.mode = stream, mon, order, "samples"
+            self.units = stream.spec.param_units
+        else:
+            try:
+                self.stream.update(t, q, f)
+            except ValueError as exc:
+                raise BatchError(("body", "t"), str(exc)) from None
+        self.t_last = float(t[-1])
+        self.n_samples += n
+        w = self.stream.take_windows()
+        if w.t_start.size == 0:
+            return [], []
+        diag = np.diagonal(w.covariance, axis1=-2, axis2=-1)
+        std = np.where(diag >= 0.0, np.sqrt(np.abs(diag)), np.inf)
+        t_mid = 0.5 * (w.t_start + w.t_end)
+        bad = ~np.isfinite(std)
+        exc = np.where(bad, 0.0, w.excitation)
+        var = np.where(bad, 0.0, std * std)
+        changed = self._monitor_rows(t_mid, w.theta, exc, var)
+        data = np.column_stack([w.t_start, w.t_end, w.relative_error, w.theta, std,
+                                w.excitation]).astype("<f8")
+        rows = [{"t": float(t_mid[i]), "data": data[i].tobytes()} for i in range(t_mid.size)]
+        return rows, changed
+
+    def _monitor_rows(self, t: FloatArray, theta: FloatArray, exc: FloatArray | None,
+                      var: FloatArray | None) -> list:
+        changed: dict[str, object] = {}
+        mon = self.monitor
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            for i in range(t.shape[0]):  # the monitor is a streaming detector: one sample
+                rep = mon.update(float(t[i]), theta[i],
+                                 excitation=None if exc is None else exc[i],
+                                 variance=None if var is None else var[i])
+                for a in rep.alarms:
+                    changed[a.id] = a
+        return list(changed.values())
+
+    # -- estimates ----------------------------------------------------------------------
+    def ingest_estimates(self, t: FloatArray, est: Mapping[str, Sequence[float]],
+                         variance: Mapping[str, Sequence[float]] | None,
+                         excitation: Mapping[str, Sequence[float]] | None
+                         ) -> tuple[list[dict], list]:
+        """Validate and consume an estimates batch; returns (estimate rows, changed alarms)."""
+        if self.mode == "samples":
+            raise BatchError(("body",), "this machine is fed samples (POST .../samples); "
+                             "estimates batches are refused")
+        n = _check_times(t, self.t_last)
+        labels = tuple(est)
+        if not labels:
+            raise BatchError(("body", "estimates"), "at least one parameter is required")
+        if self.monitor is not None:
+            want = self.monitor.labels
+            for k in labels:
+                if k not in want:
+                    raise BatchError(("body", "estimates", k),
+                                     f"unknown parameter {k!r}; this machine has {list(want)}")
+            for k in want:
+                if k not in est:
+                    raise BatchError(("body", "estimates", k), f"parameter {k!r} is missing")
+            labels = want
+        theta = _matrix(est, labels, n, "estimates")
+        var = None if variance is None else _matrix(variance, labels, n, "variance")
+        exc = None if excitation is None else _matrix(excitation, labels, n, "excitation")
+        if var is not None and (var < 0).any():
+            i, j = np.argwhere(var < 0)[0]
+            raise BatchError(("body", "variance", labels[j], int(i)), "must be >= 0")
+        if self.monitor is None:
+            axes = self._configured_axes()
+            try:
+                mon = Monitor(labels, settings=monitor_settings(self.config),
+                              causes=self.config.causes, axes=axes)
+            except ValueError as exc_:
+                raise BatchError(("body", "estimates"), str(exc_)) from None
+            self.monitor, self.mode = mon, "estimates"
+            self.axes = tuple(dict.fromkeys(c.axis for c in mon.channels))
+        self.t_last = float(t[-1])
+        self.n_samples += n
+        changed = self._monitor_rows(t, theta, exc, var)
+        nan = np.full(n, np.nan)
+        data = np.column_stack([t, t, nan, theta,
+                                nan[:, None] * np.ones(theta.shape) if var is None
+                                else np.sqrt(var),
+                                nan[:, None] * np.ones(theta.shape) if exc is None else exc
+                                ]).astype("<f8")
+        rows = [{"t": float(t[i]), "data": data[i].tobytes()} for i in range(n)]
+        return rows, changed
+
+    # -- health -------------------------------------------------------------------------
+    @property
+    def labels(self) -> tuple[str, ...]:
+        """Labels of the estimate vector (empty before the first batch)."""
+        if self.stream is not None:
+            return tuple(self.stream.spec.param_labels)
+        return () if self.monitor is None else self.monitor.labels
+
+    def health(self, cleared: Mapping[str, str]) -> dict[str, object]:
+        """``{"t_last", "health": {axis: {...}}, "alarms": [...]}``; manually cleared alarms
+        (id -> reason) no longer count as open."""
+        if self.monitor is None:
+            axes = self._configured_axes() or ()
+            need = monitor_settings(self.config).baseline_duration
+            health = {a: {"status": "not_enough_baseline", "ready": False, "open_alarms": [],
+                          "parameters": {}, "baseline_needed": need,
+                          "reason": "no data received yet"} for a in axes}
+            return {"t_last": self.t_last, "health": health, "alarms": []}
+        doc = self.monitor.health().to_dict()
+        health = {a: dict(h) for a, h in doc["health"].items()}
+        all_alarms = []
+        for a in doc["alarms"]:
+            a = dict(a)
+            if a["id"] in cleared:
+                a["status"] = "cleared"
+                a["cleared_reason"] = cleared[a["id"]]
+            all_alarms.append(a)
+        active = [a for a in all_alarms if a["status"] in ("open", "acknowledged")]
+        for axis, h in health.items():
+            mine = [a for a in active if a["axis"] == axis]
+            h["open_alarms"] = [a["id"] for a in mine]
+            if h.get("status") in ("break", "wear"):
+                if any(a["kind"] == "break" for a in mine):
+                    h["status"] = "break"
+                elif mine:
+                    h["status"] = "wear"
+                else:
+                    h["status"] = "healthy"
+            if not h.get("ready", True) and "reason" not in h:
+                h["reason"] = "baseline not complete"
+        return {"t_last": self.t_last, "health": health, "alarms": active,
+                "all_alarms": all_alarms}
+
+
+def _check_times(t: FloatArray, t_last: float | None) -> int:
+    n = t.shape[0]
+    if n == 0:
+        raise BatchError(("body", "t"), "at least one sample is required")
+    bad = ~np.isfinite(t)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise BatchError(("body", "t", k), f"must be finite, got {t[k]!r}")
+    steps = np.diff(t)
+    if (steps <= 0).any():
+        k = int(np.flatnonzero(steps <= 0)[0]) + 1
+        raise BatchError(("body", "t", k),
+                         f"times must increase: t[{k}] = {t[k]!r} <= t[{k - 1}] = {t[k - 1]!r}")
+    if t_last is not None and not t[0] > t_last:
+        raise BatchError(("body", "t", 0), f"must be after the last accepted sample's time "
+                         f"{t_last!r} [s], got {t[0]!r}")
+    return n
+
+
+def _finite_vector(values: object, loc: tuple) -> FloatArray:
+    arr = np.asarray(values, dtype=np.float64)
+    if arr.ndim != 1:
+        raise BatchError(loc, "must be a list of numbers")
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise BatchError((*loc, k), f"must be finite, got {arr[k]!r}")
+    return arr
+
+
+def _matrix(d: Mapping[str, Sequence[float]], labels: Sequence[str], n: int,
+            name: str) -> FloatArray:
+    for k in d:
+        if k not in labels:
+            raise BatchError(("body", name, k), f"unknown parameter {k!r}; expected {list(labels)}")
+    out = np.empty((n, len(labels)))
+    for j, k in enumerate(labels):
+        if k not in d:
+            raise BatchError(("body", name, k), f"parameter {k!r} is missing")
+        arr = _finite_vector(d[k], ("body", name, k))
+        if arr.shape[0] != n:
+            raise BatchError(("body", name, k), f"has {arr.shape[0]} values, t has {n}")
+        out[:, j] = arr
+    return out
+
+
+# -- the service: transactions over the store ---------------------------------------------
+class _Retry(Exception):
+    pass
+
+
+class StreamService:
+    """Batches, acknowledgements and health over a :class:`api.store.Store`.
+
+    Every write is one transaction that also bumps the machine's version, guarded by
+    the version read before the computation (optimistic concurrency): batches of one
+    machine are serialized (a concurrent one is recomputed on the new state), those of
+    different machines run in parallel. A per-process cache keeps the unpickled state
+    of the version it wrote, so a steady stream is not reloaded on every batch.
+    """
+
+    def __init__(self, store: Store) -> None:
+        self.store = store
+        self._cache: dict[str, tuple[int, MachineState]] = {}
+        self._lock = threading.Lock()
+        self._machine_locks: dict[str, threading.Lock] = {}
+
+    def _mlock(self, machine: str) -> threading.Lock:
+        with self._lock:
+            return self._machine_locks.setdefault(machine, threading.Lock())
+
+    def _load(self, machine: str) -> tuple[int, MachineState, dict[str, str]]:
+        with self.store.read() as conn:
+            row = conn.execute(sa.select(
+                machines.c.version, machines.c.config, machines.c.mode,
+                machines.c.stream_state, machines.c.monitor_state, machines.c.t_last,
+                machines.c.n_samples).where(machines.c.id == machine)).first()
+            if row is None:
+                msg = f"machine {machine!r} is not registered"
+                raise NotFound(msg)
+            cleared = dict(conn.execute(sa.select(alarms.c.uid, alarms.c.cleared_reason).where(
+                alarms.c.machine == machine, alarms.c.cleared_manually.is_(True))).all())
+        cleared = {uid.split(":", 1)[1]: reason for uid, reason in cleared.items()}
+        cached = self._cache.pop(machine, None)
+        if cached is not None and cached[0] == row.version:
+            return row.version, cached[1], cleared
+        config = machine_config_from_mapping(json.loads(row.config), where="machine config")
+        state = MachineState.load(config, row.mode, row.stream_state, row.monitor_state,
+                                  row.t_last, row.n_samples)
+        return row.version, state, cleared
+
+    def _commit(self, machine: str, version: int, state: MachineState, cleared: dict,
+                rows: list[dict], changed: list, *, monitor_changed: bool,
+                alarm_updates: Mapping[str, dict] | None = None) -> dict:
+        health = state.health(cleared)
+        values = {"version": version + 1, "mode": state.mode, "t_last": state.t_last,
+                  "n_samples": state.n_samples, "stream_state": state.dump_stream(),
+                  "health": _health_text(health), "labels": json.dumps(list(state.labels)),
+                  "units": json.dumps(list(state.units))}
+        if monitor_changed:
+            values["monitor_state"] = state.dump_monitor()
+        with self.store.write() as conn:
+            res = conn.execute(machines.update().where(
+                machines.c.id == machine, machines.c.version == version).values(**values))
+            if res.rowcount != 1:
+                raise _Retry
+            if rows:
+                conn.execute(estimates.insert(), [{"machine": machine, **r} for r in rows])
+            if changed:
+                _upsert_alarms(conn, machine, changed, cleared)
+            for uid, vals in (alarm_updates or {}).items():
+                conn.execute(alarms.update().where(alarms.c.uid == uid).values(**vals))
+        self._cache[machine] = (version + 1, state)
+        return health
+
+    def _run(self, machine: str, fn) -> object:  # noqa: ANN001
+        with self._mlock(machine):
+            for _ in range(_RETRIES):
+                version, state, cleared = self._load(machine)
+                try:
+                    out = fn(version, state, cleared)
+                except _Retry:
+                    continue
+                except BaseException:
+                    self._cache.pop(machine, None)
+                    raise
+                return out
+        msg = f"machine {machine!r}: too many concurrent writers, try again"
+        raise Conflict(msg)
+
+    def ingest_samples(self, machine: str, t: FloatArray,
+                       axes: Mapping[str, Mapping[str, object]]) -> dict[str, object]:
+        """Consume a samples batch; ``{"accepted": n, "t_last": ...}``."""
+        def fn(version: int, state: MachineState, cleared: dict) -> dict:
+            rows, changed = state.ingest_samples(t, axes)
+            self._commit(machine, version, state, cleared, rows, changed,
+                         monitor_changed=bool(rows))
+            return {"accepted": int(t.shape[0]), "t_last": state.t_last}
+        return self._run(machine, fn)
+
+    def ingest_estimates(self, machine: str, t: FloatArray, est: Mapping, variance: Mapping |
+                         None, excitation: Mapping | None) -> dict[str, object]:
+        """Consume an estimates batch; ``{"accepted": n, "t_last": ...}``."""
+        def fn(version: int, state: MachineState, cleared: dict) -> dict:
+            rows, changed = state.ingest_estimates(t, est, variance, excitation)
+            self._commit(machine, version, state, cleared, rows, changed, monitor_changed=True)
+            return {"accepted": int(t.shape[0]), "t_last": state.t_last}
+        return self._run(machine, fn)
+
+    def acknowledge(self, uid: str) -> dict[str, object]:
+        """Acknowledge an active alarm (write role); returns its document."""
+        machine, alarm_id = _split_uid(uid)
+
+        def fn(version: int, state: MachineState, cleared: dict) -> dict:
+            row = self._alarm_row(uid)
+            if row.status not in ("open", "acknowledged"):
+                msg = f"alarm {uid!r} is {row.status}; only an active alarm can be acknowledged"
+                raise Conflict(msg)
+            a = state.monitor.acknowledge(alarm_id, state.t_last)
+            doc = _alarm_doc(a.to_dict(), machine)
+            self._commit(machine, version, state, cleared, [], [], monitor_changed=True,
+                         alarm_updates={uid: {"status": str(a.status),
+                                              "doc": json.dumps(doc, allow_nan=False)}})
+            return doc
+        self._alarm_row(uid)
+        return self._run(machine, fn)
+
+    def clear(self, uid: str, reason: str) -> dict[str, object]:
+        """Clear an active alarm by hand, with the reason (e.g. "bearing replaced")."""
+        machine, alarm_id = _split_uid(uid)
+
+        def fn(version: int, state: MachineState, cleared: dict) -> dict:
+            row = self._alarm_row(uid)
+            if row.status not in ("open", "acknowledged"):
+                msg = f"alarm {uid!r} is {row.status} already"
+                raise Conflict(msg)
+            doc = json.loads(row.doc)
+            doc.update(status="cleared", cleared_at=state.t_last, cleared_reason=reason,
+                       cleared_manually=True)
+            cleared = {**cleared, alarm_id: reason}
+            self._commit(machine, version, state, cleared, [], [], monitor_changed=False,
+                         alarm_updates={uid: {"status": "cleared", "cleared_manually": True,
+                                              "cleared_reason": reason,
+                                              "doc": json.dumps(doc, allow_nan=False)}})
+            return doc
+        self._alarm_row(uid)
+        return self._run(machine, fn)
+
+    def _alarm_row(self, uid: str):  # noqa: ANN202
+        with self.store.read() as conn:
+            row = conn.execute(sa.select(alarms).where(alarms.c.uid == uid)).first()
+        if row is None:
+            msg = f"alarm {uid!r} does not exist"
+            raise NotFound(msg)
+        return row
+
+    def forget(self, machine: str) -> None:
+        """Drop the cached state of a machine (deleted)."""
+        self._cache.pop(machine, None)
+
+
+def _split_uid(uid: str) -> tuple[str, str]:
+    if ":" not in uid:
+        msg = f"alarm {uid!r} does not exist (ids are <machine>:<alarm>)"
+        raise NotFound(msg)
+    machine, alarm_id = uid.split(":", 1)
+    return machine, alarm_id
+
+
+def _alarm_doc(d: Mapping[str, object], machine: str) -> dict[str, object]:
+    out = json_clean(dict(d))
+    out["machine"] = machine
+    out["uid"] = f"{machine}:{d['id']}"
+    return out
+
+
+def _upsert_alarms(conn, machine: str, changed: Sequence, cleared: Mapping[str, str]) -> None:  # noqa: ANN001
+    uids = [f"{machine}:{a.id}" for a in changed]
+    existing = set(conn.execute(sa.select(alarms.c.uid).where(alarms.c.uid.in_(uids))).scalars())
+    for a, uid in zip(changed, uids, strict=True):
+        if a.id in cleared:
+            continue  # cleared by hand: kept as the person left it
+        doc = _alarm_doc(a.to_dict(), machine)
+        vals = {"axis": a.axis, "parameter": a.parameter, "kind": str(a.kind),
+                "status": str(a.status), "detected_at": float(a.detected_at),
+                "doc": json.dumps(doc, allow_nan=False)}
+        if uid in existing:
+            conn.execute(alarms.update().where(alarms.c.uid == uid).values(**vals))
+        else:
+            conn.execute(alarms.insert().values(uid=uid, machine=machine,
+                                                cleared_manually=False, **vals))
+
+
+def _health_text(health: Mapping[str, object]) -> str:
+    """The cached health document: health and open alarms (JSON text)."""
+    return json.dumps(json_clean({"health": health["health"], "alarms": health["alarms"]}),
+                      allow_nan=False, separators=(",", ":"))
+
+
+def initial_health(config: MachineConfig) -> str:
+    """Health document of a machine registered and not yet fed."""
+    return _health_text(MachineState(config=config).health({}))
+
+
+def decode_estimates(blobs: Sequence[bytes], n_params: int) -> dict[str, FloatArray]:
+    """Stored estimate rows to arrays: t_start, t_end, rel (n,), theta, std, exc (n, p)."""
+    width = 3 + 3 * n_params
+    x = np.frombuffer(b"".join(blobs), dtype="<f8").reshape(-1, width)
+    p = n_params
+    return {"t_start": x[:, 0], "t_end": x[:, 1], "relative_error": x[:, 2],
+            "theta": x[:, 3:3 + p], "std": x[:, 3 + p:3 + 2 * p], "excitation": x[:, 3 + 2 * p:]}
+
+
+def downsample_minmax(t: FloatArray, y: FloatArray, max_points: int) -> FloatArray:
+    """Indices of a min/max downsampling of (t, y) to at most `max_points` points.
+
+    The series is cut into max_points // 2 buckets of equal count; each keeps its
+    smallest and largest value (in time order), so a step or a spike stays visible.
+
+    Examples
+    --------
+    >>> y = np.array([0.0, 1, 0, 5, 0, 0, 0, -3, 0, 0])
+    >>> downsample_minmax(np.arange(10.0), y, 4).tolist()
+    [0, 3, 5, 7]
+    """
+    n = y.shape[0]
+    if n <= max_points:
+        return np.arange(n)
+    nb = max(1, max_points // 2)
+    size = math.ceil(n / nb)
+    nb = math.ceil(n / size)
+    pad = nb * size - n
+    yy = np.concatenate([y, np.full(pad, np.nan)]).reshape(nb, size)
+    lo = np.where(np.isnan(yy), np.inf, yy).argmin(axis=1)
+    hi = np.where(np.isnan(yy), -np.inf, yy).argmax(axis=1)
+    base = np.arange(nb) * size
+    idx = np.unique(np.concatenate([base + lo, base + hi]))
+    return idx[idx < n][:max_points]
+
+
+__all__ = [
+    "BatchError",
+    "Conflict",
+    "MachineState",
+    "NotFound",
+    "StreamService",
+    "decode_estimates",
+    "downsample_minmax",
+    "initial_health",
+    "monitor_settings",
+]
