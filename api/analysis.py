@@ -79,13 +79,15 @@ import math
 import os
 import warnings
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from types import MappingProxyType
 
 import numpy as np
 
-from monitor import replay_monitor
+from estimator.identify import FilterSettings
+from monitor import Channel, monitored_channels, replay_monitor
+from monitor.reference import MIN_SAMPLES
 from plant.sources import (
     RecordingSource,
     count_rows,
@@ -96,7 +98,7 @@ from plant.sources import (
 
 from ._types import FloatArray
 from .analysis_report import AnalysisReport, EstimateTable, write_report
-from .machine_config import MachineConfig, load_machine_config, model_plan
+from .machine_config import MachineConfig, ModelPlan, load_machine_config, model_plan
 from .runs import IdentifyTask, RunEstimates, SkippedRun, run_tasks
 
 #: Gap between consecutive runs on relative time, in identification windows.
@@ -211,6 +213,7 @@ def analyze(
 
     # pass 1: excitation reference from the start of the first run (long enough to fit)
     reference = None
+    ref_run = None
     for source in sources:
         ref_run = run_tasks([task(source, reference=None, span=config.reference_duration,
                                    window=None)], scheduler=scheduler, workers=1,
@@ -222,29 +225,38 @@ def analyze(
         msg = (f"no recording is long enough for identification; {sources[0].path}: "
                f"{ref_run.reason}")
         raise ValueError(msg)
+    # pass 1b: the window, from the baseline stretch's motion (unless configured)
+    choice = _choose_window(config, plan, sources, ref_run, reference, task, scheduler,
+                            workers)
+    window = choice.window
     # pass 2: every run, windows and batch, against that reference
     rows = None
     local = scheduler is None and (n_runs == 1 or workers == 1)
     if local and progress is not None:
         rows = [count_rows(s) for s in sources]
     results = run_tasks(
-        [task(s, reference=reference, span=None, window=config.window) for s in sources],
+        [task(s, reference=reference, span=None, window=window) for s in sources],
         scheduler=scheduler, workers=workers, rows=rows,
         progress=None if progress is None else (lambda d: progress(d, float(n_runs))),
     )
     runs = [r for r in results if isinstance(r, RunEstimates)]
     skipped = tuple(r for r in results if isinstance(r, SkippedRun))
-    time_base, offsets = _place_runs(runs, config.window, ordering)
+    time_base, offsets = _place_runs(runs, window, ordering)
     table = _estimate_table(runs, offsets)
-    baseline_n = _baseline_rows(table, runs, config)
+    channels = monitored_channels(table.labels, config.monitor.parameters,
+                                  axes=runs[0].axis_names)
+    base_choice = _baseline_rows(table, runs, config, channels, choice)
+    baseline_n = base_choice.n_rows
     table = replace(table, baseline=np.arange(table.n_rows) < baseline_n)
-    health, alarms, trends, base_info, result, notes = _monitor(table, runs, offsets, config,
-                                                               baseline_n)
+    used = replace(config, window=window)
+    health, alarms, trends, base_info, result, notes = _monitor(table, runs, offsets, used,
+                                                               baseline_n, base_choice)
+    chosen = _settings_chosen(config, choice, base_choice, table, runs)
     report = AnalysisReport(
         runs=tuple(runs), ordering=ordering, time_base=time_base, offsets=offsets,
         estimates=table, health=MappingProxyType(health), alarms=tuple(alarms),
         trends=MappingProxyType(trends), baseline=MappingProxyType(base_info),
-        monitor_result=result, config=config,
+        monitor_result=result, config=used, chosen=MappingProxyType(chosen),
         warnings=tuple(f"skipped {r.source.path}: {r.reason}" for r in skipped) + tuple(notes),
         skipped=skipped,
     )
@@ -309,20 +321,263 @@ def _estimate_table(runs: Sequence[RunEstimates], offsets: FloatArray) -> Estima
     )
 
 
-def _baseline_rows(table: EstimateTable, runs: Sequence[RunEstimates],
-                   config: MachineConfig) -> int:
+# -- settings that follow from the data ---------------------------------------------------
+#: Least decimated samples per parameter acting on an axis, in one window: the window's
+#: fit then has at least 9 residual degrees of freedom per parameter, enough for its
+#: residual variance and lag-1 autocorrelation (the covariance's inflation).
+SAMPLES_PER_PARAMETER = 10
+#: Candidate windows grow by this factor from the shortest admissible one.
+WINDOW_STEP = math.sqrt(2.0)
+#: Longest candidate window [s]: a break's onset is located only to within about one
+#: window, and this was the fixed default before windows followed the data.
+MAX_WINDOW = 5.0
+#: A window is long enough for the motion when its typical (median) excitation of
+#: every monitored parameter is at least this: it carries at least half the unique
+#: information per sample of the reference motion, i.e. the windowed estimates keep
+#: at least half of the statistical efficiency of long windows.
+EFFICIENCY = 0.5
+#: Without a configured baseline, at most this fraction of a single recording (or of
+#: a history's runs) is the baseline, so that two thirds remain to be tested.
+BASELINE_SHARE = 1.0 / 3.0
+#: The monitor's least number of baseline samples for a noise model (it refuses fewer).
+BASELINE_SAMPLES = MIN_SAMPLES
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class WindowChoice:
+    """The identification window and why (see :func:`analyze`, step 3).
+
+    ``candidates`` lists, per tried window [s], the monitored estimates it gives in the
+    baseline stretch (all / excited in every monitored parameter) and the least median
+    excitation over the monitored parameters; ``enough`` is False when no window gives
+    the monitor's minimum of excited baseline estimates, ``needed`` then says how many
+    more seconds of baseline (and of recording) would.
+    """
+
+    window: float
+    reason: str
+    candidates: tuple[Mapping[str, float], ...] = ()
+    span: float | None = None
+    enough: bool = True
+    needed: Mapping[str, float] | None = None
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class BaselineChoice:
+    """The baseline stretch of the estimate table and why."""
+
+    n_rows: int
+    reason: str
+    enough: bool = True
+    n_valid: Mapping[str, int] | None = None
+    needed: Mapping[str, float] | None = None
+
+
+def _valid_rows(excitation: FloatArray, std: FloatArray, channels: Sequence[Channel],
+                threshold: float) -> FloatArray:
+    """(n_rows, n_channels) bool: every source of the channel excited with finite std."""
+    out = np.ones((excitation.shape[0], len(channels)), dtype=bool)
+    for c, ch in enumerate(channels):
+        for i in ch.sources:
+            out[:, c] &= (excitation[:, i] >= threshold) & np.isfinite(std[:, i])
+    return out
+
+
+def _channel_excitation(excitation: FloatArray, channels: Sequence[Channel]) -> FloatArray:
+    """(n_rows, n_channels): the least excitation of each channel's sources."""
+    return np.stack([excitation[:, list(ch.sources)].min(axis=1) for ch in channels], axis=1)
+
+
+def _shortest_window(plan: ModelPlan, filters: FilterSettings, dt: float) -> float:
+    """SAMPLES_PER_PARAMETER decimated samples per parameter of the busiest axis [s]."""
+    spec = plan.spec()
+    per_axis = max(len(c) for c in spec.axis_columns)
+    return SAMPLES_PER_PARAMETER * per_axis * filters.output_period(dt)
+
+
+def _choose_window(config: MachineConfig, plan: ModelPlan, sources: Sequence[RecordingSource],
+                   ref_run: RunEstimates, reference: FloatArray, task: Callable,
+                   scheduler: object, workers: int | None) -> WindowChoice:
+    """The window (module doc, step 3): configured, or the longest candidate not longer
+    than the motion needs that still gives the monitor's minimum of excited estimates in
+    the baseline stretch."""
+    if config.window is not None:
+        return WindowChoice(window=float(config.window),
+                            reason="[identification] window of the machine config")
+    n_runs = len(sources)
+    read = ref_run.t_last - ref_run.t_first
+    whole = read < config.reference_duration - 2.0 * ref_run.dt
+    if config.baseline_duration is not None:
+        span = float(config.baseline_duration)
+        where = f"the configured baseline ([baseline] duration = {span:g} s)"
+    elif n_runs == 1:
+        span = BASELINE_SHARE * read
+        where = (f"the first third of the recording ({span:.3g} s of {read:.3g} s)" if whole
+                 else f"the first third of its first {read:.3g} s ({span:.3g} s)")
+    else:
+        span = None  # whole runs: the first third of them
+        where = None
+    n_probe = 1 if n_runs == 1 else max(1, math.ceil(BASELINE_SHARE * n_runs))
+    w_min = _shortest_window(plan, config.filters, ref_run.dt)
+    top = MAX_WINDOW if span is None else min(MAX_WINDOW, span / BASELINE_SAMPLES)
+    grid = [w_min]
+    while grid[-1] * WINDOW_STEP <= top * (1.0 + 1e-9):
+        grid.append(grid[-1] * WINDOW_STEP)
+    grid = [round(w, 6) for w in grid]
+    probes = run_tasks(
+        [replace(task(s, reference=reference, span=span if n_runs == 1 else None,
+                      window=None), probe_windows=tuple(grid)) for s in sources[:n_probe]],
+        scheduler=scheduler, workers=workers, progress=None)
+    probes = [r for r in probes if isinstance(r, RunEstimates)]
+    channels = monitored_channels(ref_run.labels, config.monitor.parameters,
+                                  axes=ref_run.axis_names)
+    thr = config.monitor.excitation_threshold
+    if span is None:
+        span_used = float(sum(r.t_last - r.t_first for r in probes))
+        where = (f"the first third of the runs ({len(probes)} of {n_runs}, "
+                 f"{span_used:.3g} s recorded)")
+    else:
+        span_used = span
+    rows = []
+    for k, w in enumerate(grid):
+        exc, std = [], []
+        t_end_limit = None if span is None or n_runs > 1 else probes[0].t_first + span
+        for r in probes:
+            pr = r.probes[k]
+            if pr.t_start.size:
+                keep = (np.ones(pr.t_start.size, dtype=bool) if t_end_limit is None
+                        else pr.t_end <= t_end_limit)
+                exc.append(pr.excitation[keep])
+                std.append(pr.std[keep])
+            else:  # a run shorter than the window: its batch estimate
+                exc.append(r.excitation[None])
+                std.append(r.std[None])
+        exc_all = np.concatenate(exc) if exc else np.zeros((0, len(ref_run.labels)))
+        std_all = np.concatenate(std) if std else np.zeros((0, len(ref_run.labels)))
+        valid = _valid_rows(exc_all, std_all, channels, thr)
+        n_valid = int(valid.sum(axis=0).min()) if exc_all.shape[0] else 0
+        med = (float(np.median(_channel_excitation(exc_all, channels), axis=0).min())
+               if exc_all.shape[0] else 0.0)
+        rows.append({"window": w, "estimates": int(exc_all.shape[0]),
+                     "excited_estimates": n_valid, "median_excitation": med})
+    info = next((k for k, r in enumerate(rows) if r["median_excitation"] >= EFFICIENCY),
+                len(rows) - 1)
+    fits = [k for k in range(info + 1) if rows[k]["excited_estimates"] >= BASELINE_SAMPLES]
+    reach = (f"the shortest window whose median excitation of every monitored parameter "
+             f"reaches {EFFICIENCY:g} is {grid[info]:.3g} s" if
+             rows[info]["median_excitation"] >= EFFICIENCY else
+             f"no window up to {grid[-1]:.3g} s reaches a median excitation of "
+             f"{EFFICIENCY:g} for every monitored parameter")
+    if fits:
+        k = fits[-1]
+        limit = ("" if k == info else
+                 f"; longer windows give fewer than {BASELINE_SAMPLES} excited estimates in "
+                 "the baseline stretch")
+        return WindowChoice(
+            window=grid[k], candidates=tuple(rows), span=span_used,
+            reason=(f"{reach}{limit}; {grid[k]:.3g} s gives "
+                    f"{rows[k]['excited_estimates']} excited estimates of every monitored "
+                    f"parameter in {where} (the monitor needs {BASELINE_SAMPLES}); "
+                    f"windows from {w_min:.3g} s ({SAMPLES_PER_PARAMETER} samples per "
+                    "parameter) in steps of sqrt(2)"))
+    k = max(range(len(rows)), key=lambda j: (rows[j]["excited_estimates"], j))
+    n_valid = rows[k]["excited_estimates"]
+    rate = n_valid / span_used if span_used > 0 else 0.0
+    needed = None
+    if rate > 0:
+        more = BASELINE_SAMPLES / rate - span_used
+        needed = {"baseline_seconds": more,
+                  "recording_seconds": (BASELINE_SAMPLES / rate) / BASELINE_SHARE}
+    return WindowChoice(
+        window=grid[k], candidates=tuple(rows), span=span_used, enough=False, needed=needed,
+        reason=(f"no window gives the monitor's {BASELINE_SAMPLES} excited estimates of every "
+                f"monitored parameter in {where}: the best, {grid[k]:.3g} s, gives {n_valid}"))
+
+
+def _baseline_rows(table: EstimateTable, runs: Sequence[RunEstimates], config: MachineConfig,
+                   channels: Sequence[Channel], choice: WindowChoice) -> BaselineChoice:
     """Estimates in the baseline stretch (module doc, step 4)."""
     n = table.n_rows
-    target = min(n, max(math.ceil(config.baseline_fraction * n), config.baseline_min_samples))
-    if len(runs) == 1 or target >= n:
-        return target
-    # whole runs: up to the end of the run holding estimate number `target`
-    last_run = int(table.run[target - 1])
-    return int(np.count_nonzero(table.run <= last_run))
+    if config.baseline_fraction is not None or config.baseline_min_samples is not None:
+        frac = 0.25 if config.baseline_fraction is None else config.baseline_fraction
+        least = 20 if config.baseline_min_samples is None else config.baseline_min_samples
+        target = min(n, max(math.ceil(frac * n), least))
+        if len(runs) > 1 and target < n:
+            # whole runs: up to the end of the run holding estimate number `target`
+            target = int(np.count_nonzero(table.run <= int(table.run[target - 1])))
+        return BaselineChoice(n_rows=target, reason=(
+            f"[baseline] of the machine config: first {frac:.0%} of the estimates, at least "
+            f"{least}" + (", whole runs" if len(runs) > 1 else "")))
+    valid = _valid_rows(table.excitation, table.std, channels,
+                        config.monitor.excitation_threshold)
+    cum = np.cumsum(valid, axis=0)
+    if config.baseline_duration is not None:
+        d = float(config.baseline_duration)
+        n_rows = max(1, int(np.count_nonzero(table.t_end - table.t_start[0] <= d)))
+        reason = f"[baseline] duration = {d:g} s of the machine config"
+        counts = cum[n_rows - 1]
+    else:
+        if len(runs) == 1:
+            r = runs[0]
+            cap_t = r.t_first + BASELINE_SHARE * (r.t_last - r.t_first)
+            cap = max(1, int(np.count_nonzero(table.t_end <= cap_t)))
+            share = "the first third of the recording"
+        else:
+            n_base_runs = max(1, math.ceil(BASELINE_SHARE * len(runs)))
+            cap = max(1, int(np.count_nonzero(table.run < n_base_runs)))
+            share = f"the first third of the runs ({n_base_runs} of {len(runs)})"
+        n_rows = cap
+        reason = (f"{share}: the motion's slow variations (speed, operating point) must "
+                  "be in the healthy reference, and two thirds remain to be tested")
+        short = np.nonzero(cum.min(axis=1) >= BASELINE_SAMPLES)[0] if valid.size else []
+        if cum[n_rows - 1].min() < BASELINE_SAMPLES:
+            # too few excited estimates in it (a configured window): extend to the
+            # monitor's minimum, or to everything
+            n_rows = int(short[0]) + 1 if len(short) else n
+            if len(runs) > 1:
+                n_rows = int(np.count_nonzero(table.run <= int(table.run[n_rows - 1])))
+            reason += (f"; extended to {n_rows} estimates for {BASELINE_SAMPLES} excited "
+                       "estimates of every monitored parameter (the monitor's minimum)")
+        counts = cum[n_rows - 1]
+    n_valid = {ch.key: int(counts[c]) for c, ch in enumerate(channels)}
+    short = {k: v for k, v in n_valid.items() if v < BASELINE_SAMPLES}
+    needed = None
+    if short:
+        span = float(table.t_end[n_rows - 1] - table.t_start[0])
+        worst = min(short.values())
+        rate = worst / span if span > 0 else 0.0
+        if rate > 0:
+            needed = {"baseline_seconds": BASELINE_SAMPLES / rate - span,
+                      "recording_seconds": BASELINE_SAMPLES / rate / BASELINE_SHARE}
+        elif choice.needed is not None:
+            needed = dict(choice.needed)
+    return BaselineChoice(n_rows=n_rows, reason=reason, enough=not short, n_valid=n_valid,
+                          needed=needed)
+
+
+def _settings_chosen(config: MachineConfig, choice: WindowChoice, base: BaselineChoice,
+                     table: EstimateTable, runs: Sequence[RunEstimates]) -> dict[str, object]:
+    """The ``settings.chosen`` section of the report: each value with its reason."""
+    n = base.n_rows
+    duration = float(table.t_history[n - 1] - table.t_history[0]) if n else 0.0
+    return {
+        "window": {"value": choice.window, "reason": choice.reason,
+                   "candidates": [dict(c) for c in choice.candidates]},
+        "baseline": {"n_estimates": n, "duration": duration,
+                     "t_end": float(table.t_end[n - 1]) if n else None,
+                     "excited_estimates": None if base.n_valid is None else dict(base.n_valid),
+                     "reason": base.reason},
+        "monitor": {
+            "sample_period": {"value": None,
+                              "reason": "one monitored sample per estimate (no binning)"},
+            "baseline_duration": {"value": duration,
+                                  "reason": "the baseline stretch, in history time"},
+        },
+    }
 
 
 def _monitor(table: EstimateTable, runs: Sequence[RunEstimates], offsets: FloatArray,
-             config: MachineConfig, baseline_n: int) -> tuple:
+             config: MachineConfig, baseline_n: int, base_choice: BaselineChoice) -> tuple:
     """Feed the estimates to the monitor; health, alarms (own time), trends, notes."""
     labels = table.labels
     axes = runs[0].axis_names
@@ -338,9 +593,10 @@ def _monitor(table: EstimateTable, runs: Sequence[RunEstimates], offsets: FloatA
                        key=lambda s: table.sources.index(s)),
         "t_end": float(table.t[baseline_n - 1]),
         "run_end": table.sources[int(table.run[baseline_n - 1])],
-        "rule": (f"first {config.baseline_fraction:.0%} of the estimates, at least "
-                 f"{config.baseline_min_samples}" + (", whole runs" if len(runs) > 1 else "")),
+        "rule": base_choice.reason,
     }
+    if base_choice.n_valid is not None:
+        info["excited_estimates"] = dict(base_choice.n_valid)
     notes: list[str] = []
     if 2 * baseline_n > table.n_rows and baseline_n < table.n_rows:
         notes.append(f"the baseline takes {baseline_n} of the {table.n_rows} estimates: a change "
@@ -348,8 +604,7 @@ def _monitor(table: EstimateTable, runs: Sequence[RunEstimates], offsets: FloatA
                      "estimates)")
     if baseline_n >= table.n_rows:
         notes.append(f"the baseline takes all {table.n_rows} estimates: nothing is left to test "
-                     f"(need more than {config.baseline_min_samples}; record longer or more "
-                     "runs, or lower [baseline] min_samples or [identification] window)")
+                     "(record longer or more runs)")
     if table.n_rows < 2:
         health = {a: {"status": "insufficient_excitation", "ready": False, "open_alarms": [],
                       "parameters": {}, "reason": "fewer than 2 estimates"} for a in axes}

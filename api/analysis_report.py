@@ -13,7 +13,7 @@ import os
 import shutil
 import tempfile
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -121,6 +121,10 @@ class AnalysisReport:
     monitor_result : monitor.MonitorResult or None
         The monitor's per-sample series (None when too few estimates).
     config : MachineConfig
+        The settings the analysis ran with (the chosen window filled in).
+    chosen : mapping
+        The values chosen from the data, each with its reason (``settings.chosen`` of
+        the JSON document): window, baseline, monitor.
     warnings : tuple of str
         Non-fatal trouble met on the way (skipped runs, skipped non-finite estimates,
         a baseline too short for the smallest change, ...).
@@ -141,6 +145,7 @@ class AnalysisReport:
     baseline: Mapping[str, object]
     monitor_result: object
     config: MachineConfig
+    chosen: Mapping[str, object] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
     skipped: tuple[SkippedRun, ...] = ()
     files: tuple[Path, ...] = ()
@@ -187,7 +192,7 @@ class AnalysisReport:
                 "axes": list(first.axis_names),
                 "axis_units": list(first.axis_units),
             },
-            "settings": json_clean(self.config.to_dict()),
+            "settings": json_clean({**self.config.to_dict(), "chosen": dict(self.chosen)}),
             "skipped_runs": [{"source": r.source.path, "n_samples": r.n_samples,
                               "reason": r.reason} for r in self.skipped],
             "warnings": list(self.warnings),

@@ -23,13 +23,13 @@ the service carries the same tables). Every table and key is optional::
     zero_order_hold = false
 
     [identification]
-    window = 5.0                     # [s]
+    window = 5.0                     # [s] (default: chosen from the data by analyze)
     chunk_rows = 100000              # rows read at a time
     reference_duration = 300.0       # [s] of the first run for the excitation reference
 
-    [baseline]
+    [baseline]                       # default: chosen from the data by analyze
     fraction = 0.25                  # of the history's estimates
-    min_samples = 20
+    min_samples = 20                 # (with fraction: the rule "at least this many")
     duration = 30.0                  # [s] of excited operation that calibrate the
                                      # monitor (streams: the service; analyze: the
                                      # baseline stretch of the history)
@@ -237,16 +237,20 @@ class MachineConfig:
     model : ModelConfig
     filters : FilterSettings
         Data preparation of the identification.
-    window : float
-        Identification window [s], > 0; default 5 s.
+    window : float, optional
+        Identification window [s], > 0; None (default): chosen by ``analyze`` from the
+        data (:func:`api.analysis.choose_window`).
     chunk_rows : int
         Rows read at a time, >= 1000; default 100 000.
     reference_duration : float
         Length of the first run used for the excitation reference [s]; default 300.
-    baseline_fraction : float
-        Least fraction of the estimates in the baseline, in (0, 1); default 0.25.
-    baseline_min_samples : int
-        Least number of estimates in the baseline, >= 2; default 20.
+    baseline_fraction : float, optional
+        Least fraction of the estimates in the baseline, in (0, 1); None (default):
+        the baseline is chosen from the data (see :mod:`api.analysis`). Giving it or
+        `baseline_min_samples` selects the fixed rule "at least this fraction and at
+        least this many estimates" (0.25 and 20 for the one not given).
+    baseline_min_samples : int, optional
+        Least number of estimates in the baseline, >= 2.
     baseline_duration : float, optional
         Seconds of excited operation that calibrate the monitor [s], > 0: for a stream
         (the service) the first `baseline_duration` seconds of excited operation, for
@@ -266,7 +270,7 @@ class MachineConfig:
     --------
     >>> c = MachineConfig()
     >>> c.window, c.monitor.sample_period, c.model.fitted_parameters
-    (5.0, None, ('inertia', 'coulomb', 'viscous'))
+    (None, None, ('inertia', 'coulomb', 'viscous'))
     >>> c = MachineConfig(baseline_duration=30.0, controller={"kind": "pid", "kp": [1, 2]})
     >>> c.baseline_duration, c.controller["kp"], c.controller is not None
     (30.0, (1, 2), True)
@@ -274,11 +278,11 @@ class MachineConfig:
 
     model: ModelConfig = field(default_factory=ModelConfig)
     filters: FilterSettings = field(default_factory=FilterSettings)
-    window: float = 5.0
+    window: float | None = None
     chunk_rows: int = 100_000
     reference_duration: float = 300.0
-    baseline_fraction: float = 0.25
-    baseline_min_samples: int = 20
+    baseline_fraction: float | None = None
+    baseline_min_samples: int | None = None
     baseline_duration: float | None = None
     monitor: MonitorSettings = field(default_factory=_default_monitor_settings)
     controller: Mapping[str, object] | None = None
@@ -286,19 +290,21 @@ class MachineConfig:
     source: str = "defaults"
 
     def __post_init__(self) -> None:
-        _positive_float(self.window, "window", "[s]")
+        if self.window is not None:
+            object.__setattr__(self, "window", _positive_float(self.window, "window", "[s]"))
         _positive_float(self.reference_duration, "reference_duration", "[s]")
         if isinstance(self.chunk_rows, bool) or not isinstance(self.chunk_rows, int) or (
             self.chunk_rows < 1000
         ):
             msg = f"chunk_rows must be an integer >= 1000 [rows], got {self.chunk_rows!r}"
             raise ValueError(msg)
-        frac = _as_float(self.baseline_fraction, "baseline_fraction")
-        if not 0.0 < frac < 1.0:
-            msg = f"baseline_fraction must be in (0, 1), got {self.baseline_fraction!r}"
-            raise ValueError(msg)
+        if self.baseline_fraction is not None:
+            frac = _as_float(self.baseline_fraction, "baseline_fraction")
+            if not 0.0 < frac < 1.0:
+                msg = f"baseline_fraction must be in (0, 1), got {self.baseline_fraction!r}"
+                raise ValueError(msg)
         n = self.baseline_min_samples
-        if isinstance(n, bool) or not isinstance(n, int) or n < 2:
+        if n is not None and (isinstance(n, bool) or not isinstance(n, int) or n < 2):
             msg = f"baseline_min_samples must be an integer >= 2, got {n!r}"
             raise ValueError(msg)
         if self.baseline_duration is not None:

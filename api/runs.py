@@ -30,7 +30,10 @@ class IdentifyTask:
 
     ``window`` [s] gives windowed estimates (None: the batch fit only), ``span`` [s]
     reads only the first seconds of the recording, ``reference`` is the excitation
-    reference u_i / n (None: the run's own).
+    reference u_i / n (None: the run's own). ``probe_windows`` [s] are further window
+    lengths identified from the same read (one more stream each), reported as
+    :class:`WindowProbe` in ``RunEstimates.probes``: analyze chooses its window from
+    them.
     """
 
     source: RecordingSource
@@ -41,6 +44,29 @@ class IdentifyTask:
     axis_units: str | tuple[tuple[str, str], ...] | None
     reference: tuple[float, ...] | None
     span: float | None
+    probe_windows: tuple[float, ...] = ()
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class WindowProbe:
+    """Windowed estimates of one run at one candidate window length (own time base).
+
+    Attributes
+    ----------
+    window : float
+        Window length [s].
+    t_start, t_end : ndarray, shape (n_windows,)
+        Window bounds [s].
+    std, excitation : ndarray, shape (n_windows, n_params)
+    relative_error : ndarray, shape (n_windows,)
+    """
+
+    window: float
+    t_start: FloatArray
+    t_end: FloatArray
+    std: FloatArray
+    excitation: FloatArray
+    relative_error: FloatArray
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -71,6 +97,14 @@ class RunEstimates:
     window_theta, window_std, window_excitation : ndarray, shape (n_windows, n_params)
     window_relative_error : ndarray, shape (n_windows,)
     column_mean_square : ndarray, shape (n_params,)
+    relative_error_axis, residual_rms, inflation : ndarray, shape (n_axes,)
+        Batch fit per axis: ||f_i - Y_i theta|| / ||f_i||, the residual RMS [N or
+        N m] and the residual variance inflation (1 + rho) / (1 - rho) of lag-1
+        autocorrelation rho (the model check reads them).
+    window_residual_rms : ndarray, shape (n_windows, n_axes)
+        Residual RMS of each window's fit per axis [N or N m].
+    probes : tuple of WindowProbe
+        The task's probe windows, in its order.
     """
 
     source: RecordingSource
@@ -95,6 +129,11 @@ class RunEstimates:
     window_std: FloatArray
     window_excitation: FloatArray
     window_relative_error: FloatArray
+    relative_error_axis: FloatArray | None = None
+    residual_rms: FloatArray | None = None
+    inflation: FloatArray | None = None
+    window_residual_rms: FloatArray | None = None
+    probes: tuple[WindowProbe, ...] = ()
 
     @property
     def n_windows(self) -> int:
@@ -133,6 +172,7 @@ def _identify(task: IdentifyTask,
     spec = task.plan.spec()
     units = dict(task.axis_units) if isinstance(task.axis_units, tuple) else task.axis_units
     stream: IdentificationStream | None = None
+    probes: list[IdentificationStream] = []
     index: list[int] | None = None
     t_first = t_last = math.nan
     n = 0
@@ -159,10 +199,14 @@ def _identify(task: IdentifyTask,
             force_units = tuple(chunk.force_units[i] for i in index)
             dt = chunk.dt
             t_first = float(chunk.t[0])
+            ref = None if task.reference is None else np.array(task.reference)
             stream = IdentificationStream(
                 spec, dt=dt, filters=task.filters, window=task.window, forgetting_time=None,
-                excitation_reference=None if task.reference is None else np.array(task.reference),
+                excitation_reference=ref,
             )
+            probes = [IdentificationStream(spec, dt=dt, filters=task.filters, window=w,
+                                           forgetting_time=None, excitation_reference=ref)
+                      for w in task.probe_windows]
         elif chunk.axis_names != names:  # pragma: no cover - readers keep the columns
             msg = "the axes change within the recording"
             raise ValueError(msg)
@@ -172,6 +216,8 @@ def _identify(task: IdentifyTask,
             t, q, f = t[keep], q[keep], f[keep]
         if t.size:
             stream.update(t, q, f)
+            for p in probes:
+                p.update(t, q, f)
             t_last = float(t[-1])
             n += int(t.size)
         if progress is not None:
@@ -182,6 +228,13 @@ def _identify(task: IdentifyTask,
         result = stream.finish()
     except ValueError as exc:  # finish() refuses only a record too short for one fit
         return SkippedRun(source=task.source, n_samples=n, reason=str(exc))
+    probe_results = []
+    for p in probes:
+        pw = p.finish().windows
+        probe_results.append(WindowProbe(
+            window=float(p.window), t_start=pw.t_start.copy(), t_end=pw.t_end.copy(),
+            std=std_from_covariance(pw.covariance), excitation=pw.excitation.copy(),
+            relative_error=pw.relative_error.copy()))
     b = result.batch
     w = result.windows
     empty = np.zeros((0, spec.n_params))
@@ -208,7 +261,14 @@ def _identify(task: IdentifyTask,
         window_std=empty if w is None else std_from_covariance(w.covariance),
         window_excitation=empty if w is None else w.excitation.copy(),
         window_relative_error=np.zeros(0) if w is None else w.relative_error.copy(),
+        relative_error_axis=b.relative_error_axis.copy(),
+        residual_rms=b.residual_rms.copy(),
+        inflation=b.inflation.copy(),
+        window_residual_rms=(np.zeros((0, spec.n_dof)) if w is None
+                             else w.residual_rms.copy()),
+        probes=tuple(probe_results),
     )
+
 
 
 _STANDARD_FORCE = {"m": "N", "rad": "N m"}
@@ -342,6 +402,7 @@ __all__ = [
     "IdentifyTask",
     "RunEstimates",
     "SkippedRun",
+    "WindowProbe",
     "identify_task",
     "run_tasks",
     "std_from_covariance",
