@@ -1,9 +1,10 @@
 """The machine as it really is: mechanisms (seed eq. 1), the true friction and
-periodic disturbance, unmodelled effects, faults, trajectories, the batched closed-
-loop simulator, and recordings (read, write, validate; readers of real data sets; finding and
-ordering recordings of any supported kind).
-Imports nothing from estimator, monitor or api."""
+periodic disturbance, unmodelled effects, faults, trajectories, conventional servo
+controllers (PID, PD with feed-forward), the batched closed-loop simulator, and
+recordings (read, write, validate; readers of real data sets; finding and ordering
+recordings of any supported kind). Imports nothing from estimator, monitor or api."""
 
+from .controllers import PDController, PIDController, ServoStep
 from .datasets import read_cranfield, read_emps, read_kuka, read_schunk, schunk_measurements
 from .faults import (
     AbruptFault,
@@ -54,7 +55,7 @@ from .sources import (
     probe_source,
     read_source,
 )
-from .trajectories import Circle, MultiSine, PointToPoint
+from .trajectories import Circle, Mixed, MultiSine, PointToPoint, VaryingCircle
 
 __all__ = [
     "AXIS_FIELDS",
@@ -70,15 +71,20 @@ __all__ = [
     "GradualWear",
     "IntermittentFault",
     "Measurement",
+    "Mixed",
     "MultiSine",
+    "PDController",
+    "PIDController",
     "PlantParams",
     "PlantSim",
     "PointToPoint",
     "RecordingProbe",
     "RecordingSource",
     "Samples",
+    "ServoStep",
     "SimResult",
     "SimulationDiverged",
+    "VaryingCircle",
     "apply_faults",
     "check_sampling",
     "count_rows",
