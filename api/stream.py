@@ -17,8 +17,12 @@ A machine is fed one of two ways (fixed by its first accepted batch):
     t and theta_hat per label (with optional variance and excitation), from a drive's
     own adaptive controller: every sample updates the monitor.
 
-The monitor's baseline is the first ``[baseline] duration`` seconds of the stream (the
-monitor's own ``baseline_duration`` when the config does not set one).
+The monitor's baseline is the first ``[baseline] duration`` d seconds of the stream (the
+monitor's own ``baseline_duration`` when the config does not set one), by analyze's rule:
+the windows whose end is at most d after the first window's start. The windows are kept
+until the first window past that arrives; then the monitor is made with the baseline
+span of analyze (midpoint of the last baseline window minus that of the first) and is
+given them all, so its calibration is the one analyze computes on the same recording.
 
 State: the identification stream is saved as a pickle (its arrays and counters, exact
 to the bit) and the monitor as its own JSON form (:meth:`monitor.Monitor.to_json`, an
@@ -52,6 +56,9 @@ from .store import Store, alarms, estimates, machines
 #: Layout of the pickled identification state (bump when IdentificationStream changes).
 STREAM_STATE_VERSION = 1
 _RETRIES = 50
+#: Least estimates in a baseline (the monitor's minimum for a noise model), unless
+#: ``[baseline] min_samples`` says otherwise.
+BASELINE_SAMPLES = 20
 
 
 class BatchError(ValueError):
@@ -79,6 +86,25 @@ def monitor_settings(config: MachineConfig):  # noqa: ANN201 (MonitorSettings)
     return replace(config.monitor, baseline_duration=config.baseline_duration)
 
 
+def baseline_duration(config: MachineConfig) -> float:
+    """Seconds of the stream that calibrate the monitor: [baseline] duration, else the
+    monitor's own default (MonitorSettings.baseline_duration)."""
+    d = config.baseline_duration
+    return float(config.monitor.baseline_duration if d is None else d)
+
+
+def stream_window(config: MachineConfig) -> float:
+    """Identification window of a stream [s]: ``[identification] window``, else the
+    longest of 0.5, 1, 2, 5, 10 s that gives ``[baseline] min_samples`` estimates in the
+    baseline duration (0.5 s if none does): a stream cannot look at its whole
+    recording as analyze does to choose one."""
+    if config.window is not None:
+        return float(config.window)
+    least = config.baseline_min_samples or BASELINE_SAMPLES
+    per = baseline_duration(config) / least
+    return max([w for w in (0.5, 1.0, 2.0, 5.0, 10.0) if w <= per], default=0.5)
+
+
 def _axis_units(config: MachineConfig, axes: Sequence[str]) -> tuple[str, ...]:
     units = config.model.axis_units
     if units is None:
@@ -100,7 +126,9 @@ class MachineState:
     t_last: float | None = None
     n_samples: int = 0
     units: tuple[str, ...] = ()
-    extra: dict = field(default_factory=dict)
+    pending: list = field(default_factory=list)
+    base_t0: float | None = None
+    t_end_last: float | None = None
 
     # -- persistence --------------------------------------------------------------------
     def dump_stream(self) -> bytes | None:
@@ -108,7 +136,9 @@ class MachineState:
         if self.stream is None and self.mode is None:
             return None
         return pickle.dumps({"version": STREAM_STATE_VERSION, "axes": self.axes,
-                             "stream": self.stream, "units": self.units},
+                             "stream": self.stream, "units": self.units,
+                             "pending": self.pending, "base_t0": self.base_t0,
+                             "t_end_last": self.t_end_last},
                             protocol=pickle.HIGHEST_PROTOCOL)
 
     def dump_monitor(self) -> str | None:
@@ -127,6 +157,7 @@ class MachineState:
                        f"(this torquewatch reads {STREAM_STATE_VERSION})")
                 raise ValueError(msg)
             st.axes, st.stream, st.units = d["axes"], d["stream"], tuple(d["units"])
+            st.pending, st.base_t0, st.t_end_last = d["pending"], d["base_t0"], d["t_end_last"]
         if monitor_state is not None:
             st.monitor = Monitor.from_json(monitor_state)
         return st
@@ -185,17 +216,17 @@ class MachineState:
                 units = _axis_units(self.config, order)
                 plan = model_plan(self.config, order, units, where="machine config")
                 stream = IdentificationStream(plan.spec(), dt=dt, filters=self.config.filters,
-                                              window=self.config.window, forgetting_time=None)
-                labels = stream.spec.param_labels
-                mon = Monitor(labels, settings=monitor_settings(self.config),
-                              causes=self.config.causes, axes=order)
+                                              window=stream_window(self.config),
+                                              forgetting_time=None)
+                Monitor(stream.spec.param_labels, settings=monitor_settings(self.config),
+                        causes=self.config.causes, axes=order)  # refuses bad settings now
             except ValueError as exc:
                 raise BatchError(("body", "axes"), str(exc)) from None
             try:
                 stream.update(t, q, f)
             except ValueError as exc:
                 raise BatchError(("body", "t"), str(exc)) from None
-            self.stream, self.monitor, self.axes, self.mode = stream, mon, order, "samples"
+            self.stream, self.axes, self.mode = stream, order, "samples"
             self.units = stream.spec.param_units
         else:
             try:
@@ -213,11 +244,35 @@ class MachineState:
         bad = ~np.isfinite(std)
         exc = np.where(bad, 0.0, w.excitation)
         var = np.where(bad, 0.0, std * std)
-        changed = self._monitor_rows(t_mid, w.theta, exc, var)
+        self.t_end_last = float(w.t_end[-1])
+        if self.monitor is not None:
+            changed = self._monitor_rows(t_mid, w.theta, exc, var)
+        else:
+            changed = self._calibrate((w.t_start, w.t_end, t_mid, w.theta, exc, var))
         data = np.column_stack([w.t_start, w.t_end, w.relative_error, w.theta, std,
                                 w.excitation]).astype("<f8")
         rows = [{"t": float(t_mid[i]), "data": data[i].tobytes()} for i in range(t_mid.size)]
         return rows, changed
+
+    def _calibrate(self, part: tuple) -> list:
+        """Keep the windows until the baseline stretch is complete, then start the
+        monitor on all of them (module doc); returns the alarms changed."""
+        self.pending.append(part)
+        t_start, t_end, t_mid, theta, exc, var = (np.concatenate(x) for x in
+                                                  zip(*self.pending, strict=True))
+        if self.base_t0 is None:
+            self.base_t0 = float(t_start[0])
+        d = baseline_duration(self.config)
+        if not (t_end - t_start[0] > d).any():
+            return []
+        n = max(1, int(np.count_nonzero(t_end - t_start[0] <= d)))
+        span = float(t_mid[n - 1] - t_mid[0])
+        settings = replace(monitor_settings(self.config),
+                           baseline_duration=span if span > 0 else 1e-9)
+        self.monitor = Monitor(self.stream.spec.param_labels, settings=settings,
+                               causes=self.config.causes, axes=self.axes)
+        self.pending = []
+        return self._monitor_rows(t_mid, theta, exc, var)
 
     def _monitor_rows(self, t: FloatArray, theta: FloatArray, exc: FloatArray | None,
                       var: FloatArray | None) -> list:
@@ -296,10 +351,15 @@ class MachineState:
         (id -> reason) no longer count as open."""
         if self.monitor is None:
             axes = self._configured_axes() or ()
-            need = monitor_settings(self.config).baseline_duration
+            d = baseline_duration(self.config)
+            if self.base_t0 is None or self.t_end_last is None:
+                need, why = d, "no estimate yet"
+            else:
+                need = max(0.0, self.base_t0 + d - self.t_end_last)
+                why = f"calibrating the monitor on the first {d:g} s of estimates"
             health = {a: {"status": "not_enough_baseline", "ready": False, "open_alarms": [],
                           "parameters": {}, "baseline_needed": need,
-                          "reason": "no data received yet"} for a in axes}
+                          "reason": why} for a in axes}
             return {"t_last": self.t_last, "health": health, "alarms": []}
         doc = self.monitor.health().to_dict()
         health = {a: dict(h) for a, h in doc["health"].items()}
@@ -399,20 +459,22 @@ class StreamService:
             return self._machine_locks.setdefault(machine, threading.Lock())
 
     def _load(self, machine: str) -> tuple[int, MachineState, dict[str, str]]:
+        cached = self._cache.pop(machine, None)
         with self.store.read() as conn:
-            row = conn.execute(sa.select(
-                machines.c.version, machines.c.config, machines.c.mode,
-                machines.c.stream_state, machines.c.monitor_state, machines.c.t_last,
-                machines.c.n_samples).where(machines.c.id == machine)).first()
-            if row is None:
+            version = conn.execute(sa.select(machines.c.version).where(
+                machines.c.id == machine)).scalar_one_or_none()
+            if version is None:
                 msg = f"machine {machine!r} is not registered"
                 raise NotFound(msg)
             cleared = dict(conn.execute(sa.select(alarms.c.uid, alarms.c.cleared_reason).where(
                 alarms.c.machine == machine, alarms.c.cleared_manually.is_(True))).all())
-        cleared = {uid.split(":", 1)[1]: reason for uid, reason in cleared.items()}
-        cached = self._cache.pop(machine, None)
-        if cached is not None and cached[0] == row.version:
-            return row.version, cached[1], cleared
+            cleared = {uid.split(":", 1)[1]: reason for uid, reason in cleared.items()}
+            if cached is not None and cached[0] == version:
+                return version, cached[1], cleared
+            row = conn.execute(sa.select(
+                machines.c.version, machines.c.config, machines.c.mode,
+                machines.c.stream_state, machines.c.monitor_state, machines.c.t_last,
+                machines.c.n_samples).where(machines.c.id == machine)).one()
         config = machine_config_from_mapping(json.loads(row.config), where="machine config")
         state = MachineState.load(config, row.mode, row.stream_state, row.monitor_state,
                                   row.t_last, row.n_samples)
@@ -616,5 +678,7 @@ __all__ = [
     "decode_estimates",
     "downsample_minmax",
     "initial_health",
+    "baseline_duration",
     "monitor_settings",
+    "stream_window",
 ]

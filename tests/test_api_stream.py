@@ -1,0 +1,175 @@
+"""Streaming identification and monitoring of one machine (api.stream)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from api.analysis import analyze
+from api.machine_config import MachineConfig, machine_config_from_mapping
+from api.stream import (
+    BatchError,
+    MachineState,
+    baseline_duration,
+    decode_estimates,
+    downsample_minmax,
+    stream_window,
+)
+from tests._service_data import BREAK_CONFIG, BREAK_T, batches, cached_break_recording
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    from plant.recording import read_recording
+
+    path = cached_break_recording(tmp_path_factory.mktemp("rec"))
+    return path, read_recording(path)
+
+
+def _stream(samples, config, size: int, *, reload: bool) -> tuple[MachineState, list]:
+    st = MachineState(config=config)
+    rows = []
+    for body in batches(samples, size):
+        r, _ = st.ingest_samples(np.array(body["t"]), body["axes"])
+        rows += r
+        if reload:  # what a restarted service does: rebuild from the stored columns
+            st = MachineState.load(config, st.mode, st.dump_stream(), st.dump_monitor(),
+                                   st.t_last, st.n_samples)
+    return st, rows
+
+
+@pytest.mark.slow
+def test_streamed_recording_gives_the_alarms_of_analyze(recording) -> None:
+    path, samples = recording
+    config = machine_config_from_mapping(BREAK_CONFIG)
+    report = analyze([path], machine_config=config, workers=1)
+    st, rows = _stream(samples, config, 1000, reload=False)
+    health = st.health({})
+    assert report.status == {"x": "healthy", "y": "break"}
+    assert {a: h["status"] for a, h in health["health"].items()} == report.status
+    got, want = health["all_alarms"], report.alarms
+    assert len(got) == len(want) == 1
+    a, b = got[0], want[0]
+    # the same event, detected on the same window
+    for k in ("id", "axis", "parameter", "kind", "direction", "onset", "onset_interval",
+              "onset_cusum", "detected_at", "part", "causes"):
+        assert a[k] == b[k], k
+    assert abs(a["onset"] - BREAK_T) <= 2.0
+    # values: the same windows; chunking changes the summation order, measured relative
+    # differences <= 3e-15; tolerance 1e-9
+    for k in ("value_before", "value_after", "magnitude", "baseline"):
+        np.testing.assert_allclose(a[k], b[k], rtol=1e-9)
+    # the stream's last window is still open: analyze saw one more detection
+    assert a["n_detections"] in (b["n_detections"], b["n_detections"] - 1)
+    # every window analyze gives, up to the stream's open one
+    assert len(rows) == report.estimates.n_rows - 1
+    d = decode_estimates([r["data"] for r in rows], len(report.labels))
+    np.testing.assert_allclose(d["theta"], report.estimates.theta[:-1], rtol=1e-9, atol=1e-12)
+    np.testing.assert_array_equal(d["t_start"], report.estimates.t_start[:-1])
+
+
+@pytest.mark.slow
+def test_reloading_after_every_batch_equals_the_uninterrupted_stream_to_the_bit(
+        recording) -> None:
+    _, samples = recording
+    config = machine_config_from_mapping(BREAK_CONFIG)
+    a, rows_a = _stream(samples, config, 1500, reload=False)
+    b, rows_b = _stream(samples, config, 1500, reload=True)
+    assert json.dumps(a.health({})) == json.dumps(b.health({}))
+    assert [r["data"] for r in rows_a] == [r["data"] for r in rows_b]
+    assert a.monitor.to_json() == b.monitor.to_json()
+
+
+def test_baseline_waits_for_its_duration_then_calibrates(recording) -> None:
+    _, samples = recording
+    config = machine_config_from_mapping(BREAK_CONFIG)
+    st = MachineState(config=config)
+    gen = batches(samples, 10_000)
+    body = next(gen)  # 10 s: inside the 40-s baseline
+    st.ingest_samples(np.array(body["t"]), body["axes"])
+    h = st.health({})["health"]
+    assert st.monitor is None and set(h) == {"x", "y"}
+    assert h["x"]["status"] == "not_enough_baseline"
+    # 2-s windows, the first from 0.05 s: 4 complete ones end by t = 8 s -> 32 s to go
+    assert 30.0 <= h["x"]["baseline_needed"] <= 34.0
+    for body in gen:
+        st.ingest_samples(np.array(body["t"]), body["axes"])
+        if st.monitor is not None:
+            break
+    assert st.t_last <= 50.0 and st.monitor.baseline is not None
+
+
+def test_rejected_batches_change_nothing(recording) -> None:
+    _, samples = recording
+    config = machine_config_from_mapping(BREAK_CONFIG)
+    st = MachineState(config=config)
+    body = next(batches(samples, 2000))
+    st.ingest_samples(np.array(body["t"]), body["axes"])
+    before = st.dump_stream()
+    t = np.array(body["t"]) + 2.0
+    bad = json.loads(json.dumps(body["axes"]))
+    cases = [
+        (t - 1.0, body["axes"], ("body", "t", 0)),                    # not after t_last
+        (t, {**bad, "z": bad["x"]}, ("body", "axes", "z")),          # unknown axis
+        (t, {"x": bad["x"]}, ("body", "axes", "y")),                  # missing axis
+        (t, {**bad, "x": {"q": bad["x"]["q"], "f": bad["x"]["f"][:-1]}},
+         ("body", "axes", "x", "f")),                                 # unequal length
+        (t, {**bad, "y": {"q": [*bad["y"]["q"][:7], float("nan"), *bad["y"]["q"][8:]],
+                          "f": bad["y"]["f"]}}, ("body", "axes", "y", "q", 7)),
+        (np.where(np.arange(t.size) == 5, t[3], t), body["axes"], ("body", "t", 5)),
+        (t + np.where(np.arange(t.size) >= 9, 0.0005, 0.0), body["axes"], ("body", "t")),
+    ]
+    for tt, axes, loc in cases:
+        with pytest.raises(BatchError) as err:
+            st.ingest_samples(tt, axes)
+        assert err.value.loc == loc, (err.value.loc, err.value.msg)
+    assert st.dump_stream() == before and st.n_samples == 2000
+
+
+def test_estimates_mode_monitors_a_drive_s_estimates() -> None:
+    """A drive reporting theta_hat at 10 Hz; coulomb_x steps from 5 to 6 N at 150 s."""
+    rng = np.random.default_rng(4)
+    t = np.arange(0.0, 240.0, 0.1)
+    coulomb = 5.0 + rng.normal(0.0, 0.05, t.size) + 1.0 * (t >= 150.0)
+    viscous = 20.0 + rng.normal(0.0, 0.2, t.size)
+    config = machine_config_from_mapping({"baseline": {"duration": 60.0},
+                                          "monitor": {"parameters": ["coulomb", "viscous"]}})
+    st = MachineState(config=config)
+    for k in range(0, t.size, 300):
+        sl = slice(k, k + 300)
+        st.ingest_estimates(t[sl], {"coulomb_x": coulomb[sl], "viscous_x": viscous[sl]},
+                            {"coulomb_x": np.full(t[sl].size, 0.05 ** 2),
+                             "viscous_x": np.full(t[sl].size, 0.2 ** 2)}, None)
+    h = st.health({})
+    assert h["health"]["x"]["status"] == "break"
+    (a,) = h["alarms"]
+    assert (a["parameter"], a["kind"], a["direction"]) == ("coulomb", "break", "up")
+    assert 149.0 <= a["onset"] <= 151.0
+    np.testing.assert_allclose(a["magnitude"], 1.0, rtol=0.1)
+    with pytest.raises(BatchError) as err:
+        st.ingest_estimates(np.array([300.0]), {"coulomb_x": [5.0]}, None, None)
+    assert err.value.loc == ("body", "estimates", "viscous_x")
+    with pytest.raises(BatchError):
+        st.ingest_samples(np.array([300.0, 300.001]), {"x": {"q": [0, 0], "f": [0, 0]}})
+
+
+def test_defaults_of_a_stream_follow_the_config() -> None:
+    assert baseline_duration(MachineConfig()) == MachineConfig().monitor.baseline_duration
+    # 60 s / 20 estimates -> the longest of the candidates <= 3 s
+    assert stream_window(MachineConfig()) == 2.0
+    assert stream_window(machine_config_from_mapping({"identification": {"window": 3.0}})) == 3.0
+
+
+def test_minmax_downsampling_keeps_extremes_and_the_count() -> None:
+    rng = np.random.default_rng(0)
+    y = rng.normal(0.0, 1.0, 10_001)
+    y[4321] = 50.0
+    y[777] = -50.0
+    t = np.arange(y.size) * 0.1
+    idx = downsample_minmax(t, y, 500)
+    assert idx.size <= 500 and np.all(np.diff(idx) > 0)
+    assert 4321 in idx and 777 in idx
+    assert y[idx].max() == y.max() and y[idx].min() == y.min()
+    np.testing.assert_array_equal(downsample_minmax(t[:10], y[:10], 500), np.arange(10))
