@@ -346,9 +346,11 @@ class MachineState:
             return tuple(self.stream.spec.param_labels)
         return () if self.monitor is None else self.monitor.labels
 
-    def health(self, cleared: Mapping[str, str]) -> dict[str, object]:
+    def health(self, cleared: Mapping[str, str], machine: str | None = None
+               ) -> dict[str, object]:
         """``{"t_last", "health": {axis: {...}}, "alarms": [...]}``; manually cleared alarms
-        (id -> reason) no longer count as open."""
+        (id -> reason) no longer count as open; with `machine`, alarms carry ``machine``
+        and ``uid`` (``<machine>:<id>``, the id of the alarm endpoints)."""
         if self.monitor is None:
             axes = self._configured_axes() or ()
             d = baseline_duration(self.config)
@@ -366,6 +368,8 @@ class MachineState:
         all_alarms = []
         for a in doc["alarms"]:
             a = dict(a)
+            if machine is not None:
+                a["machine"], a["uid"] = machine, f"{machine}:{a['id']}"
             if a["id"] in cleared:
                 a["status"] = "cleared"
                 a["cleared_reason"] = cleared[a["id"]]
@@ -483,7 +487,7 @@ class StreamService:
     def _commit(self, machine: str, version: int, state: MachineState, cleared: dict,
                 rows: list[dict], changed: list, *, monitor_changed: bool,
                 alarm_updates: Mapping[str, dict] | None = None) -> dict:
-        health = state.health(cleared)
+        health = state.health(cleared, machine)
         values = {"version": version + 1, "mode": state.mode, "t_last": state.t_last,
                   "n_samples": state.n_samples, "stream_state": state.dump_stream(),
                   "health": _health_text(health), "labels": json.dumps(list(state.labels)),

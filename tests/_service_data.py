@@ -64,3 +64,30 @@ def batches(samples, size: int):
         yield {"t": t[sl].tolist(),
                "axes": {a: {"q": samples.q[sl, j].tolist(), "f": samples.f[sl, j].tolist()}
                         for j, a in enumerate(samples.axis_names)}}
+
+
+def synthetic_recording(path: Path, *, duration: float = 30.0, coulomb: float = 5.0,
+                        seed: int = 0) -> Path:
+    """A 1-axis recording of f = 4 ddq + Fc tanh(dq / 1e-3) + 20 dq + 0.2 N noise."""
+    from plant.recording import Samples, write_recording
+
+    t = np.arange(0.0, duration, 0.001)
+    q = (0.1 * np.sin(2 * np.pi * 0.5 * t) + 0.02 * np.sin(2 * np.pi * 2.1 * t))[:, None]
+    dq = np.gradient(q, t, axis=0)
+    f = 4.0 * np.gradient(dq, t, axis=0) + coulomb * np.tanh(dq / 1e-3) + 20.0 * dq
+    f = f + np.random.default_rng(seed).normal(0.0, 0.2, f.shape)
+    write_recording(Samples(t=t, q=q, f=f, axis_names=("x",)), path)
+    return path
+
+
+def step_estimates(seed: int = 4, *, duration: float = 240.0, t_step: float = 150.0):
+    """Estimates at 10 Hz of a drive: coulomb_x 5 -> 6 N at t_step, viscous_x 20 N s/m."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, duration, 0.1)
+    coulomb = 5.0 + rng.normal(0.0, 0.05, t.size) + 1.0 * (t >= t_step)
+    viscous = 20.0 + rng.normal(0.0, 0.2, t.size)
+    return t, {"coulomb_x": coulomb, "viscous_x": viscous}
+
+
+#: Machine config of the estimates machines.
+STEP_CONFIG = {"baseline": {"duration": 60.0}, "monitor": {"parameters": ["coulomb", "viscous"]}}
