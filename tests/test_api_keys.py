@@ -1,0 +1,66 @@
+"""API keys (api.keys) and the ``torquewatch keys`` subcommand."""
+
+from __future__ import annotations
+
+import pytest
+import sqlalchemy as sa
+from fastapi.testclient import TestClient
+
+from api.cli import main
+from api.keys import ROLES, create_key, hash_key, list_keys, lookup_key, revoke_key, role_allows
+from api.main import create_app
+from api.store import Store, api_keys, database_url
+
+
+def test_roles_are_ordered() -> None:
+    assert ROLES == ("read", "write", "admin")
+    allowed = {(r, n) for r in ROLES for n in ROLES if role_allows(r, n)}
+    assert allowed == {("read", "read"), ("write", "read"), ("write", "write"),
+                       ("admin", "read"), ("admin", "write"), ("admin", "admin")}
+
+
+def test_keys_are_stored_hashed_and_revocable(tmp_path) -> None:
+    store = Store.open(database_url(tmp_path))
+    name, key = create_key(store, "write", "ingest")
+    assert name == "ingest" and key.startswith("tw_") and len(key) >= 40
+    with store.read() as conn:
+        stored = conn.execute(sa.select(api_keys)).one()
+    assert stored.hash == hash_key(key) and key not in tuple(str(x) for x in stored)
+    assert lookup_key(store, key) == "write"
+    assert lookup_key(store, key[:-1]) is None
+    with pytest.raises(ValueError, match="exists already"):
+        create_key(store, "read", "ingest")
+    with pytest.raises(ValueError, match="role must be one of"):
+        create_key(store, "root")
+    revoke_key(store, "ingest")
+    assert lookup_key(store, key) is None
+    with pytest.raises(KeyError):
+        revoke_key(store, "ingest")
+    assert [(k["name"], k["role"], k["revoked"] is not None) for k in list_keys(store)] == [
+        ("ingest", "write", True)]
+
+
+def test_keys_cli_prints_the_key_alone_once(tmp_path, capsys) -> None:
+    data = str(tmp_path)
+    assert main(["keys", "create", "--role", "admin", "--name", "ops", "--data", data]) == 0
+    out = capsys.readouterr().out
+    assert out.count("\n") == 1
+    key = out.strip()
+    assert key.startswith("tw_") and " " not in key
+    assert main(["keys", "create", "--role", "read", "--data", data]) == 0
+    reader = capsys.readouterr().out.strip()
+    assert main(["keys", "list", "--data", data]) == 0
+    listing = capsys.readouterr().out
+    assert "ops\tadmin" in listing and "read-" in listing and key not in listing
+    app = create_app(data_dir=data, run_jobs=False)
+    with TestClient(app) as client:
+        h = {"Authorization": f"Bearer {key}"}
+        assert client.post("/v1/machines", json={"id": "m"}, headers=h).status_code == 201
+        hr = {"Authorization": f"Bearer {reader}"}
+        assert client.get("/v1/machines", headers=hr).status_code == 200
+        assert client.post("/v1/machines", json={"id": "n"}, headers=hr).status_code == 403
+        assert main(["keys", "revoke", "ops", "--data", data]) == 0
+        assert client.get("/v1/machines", headers=h).status_code == 401
+    assert main(["keys", "revoke", "ops", "--data", data]) == 2
+    assert "no active key named 'ops'" in capsys.readouterr().err
+    assert main(["keys", "create", "--role", "read", "--name", "bad name", "--data", data]) == 2
