@@ -83,16 +83,20 @@
   }
 
   // -- messages ---------------------------------------------------------------------------
-  function showMessage(text, ok = false) {
+  // `source` "read": a polling failure, cleared by the next successful refresh; "action":
+  // the outcome of what the user did (acknowledge, forget the key), kept until the next one.
+  function showMessage(text, { ok = false, source = "action" } = {}) {
     const box = $("message");
     box.textContent = text;
     box.className = ok ? "ok" : "";
+    box.dataset.source = source;
     box.hidden = false;
   }
 
   function clearMessage() {
     $("message").hidden = true;
     $("message").textContent = "";
+    $("message").dataset.source = "";
   }
 
   // Turns an error into one plain sentence; 401 and 403 also stop polling.
@@ -260,6 +264,9 @@
       t = d.t ?? d.time ?? [];
       y = d.value ?? d.values ?? d.mean ?? d.estimate ?? d.y ??
         (d.estimates ? d.estimates[parameter] : null) ?? d[parameter] ?? [];
+      // A min/max envelope when the service sends one. (The estimates' own std is not
+      // drawn: on the simulated XY-table it is about ten times the scatter of the
+      // windows' estimates, and a band that wide hides the trend.)
       lo = d.min ?? d.low ?? d.lo ?? null;
       hi = d.max ?? d.high ?? d.hi ?? null;
     }
@@ -289,10 +296,17 @@
     const p = 10 ** Math.floor(Math.log10(raw));
     const step = [1, 2, 5, 10].map((m) => m * p).find((s) => s >= raw) || 10 * p;
     const out = [];
-    for (let v = Math.ceil(lo / step) * step; v <= hi + step * 1e-9; v += step) {
-      out.push(Math.abs(v) < step * 1e-9 ? 0 : v);
-    }
+    for (let k = Math.ceil(lo / step); k * step <= hi + step * 1e-9; k += 1) out.push(k * step);
+    out.step = step;
     return out;
+  }
+
+  // A tick label with just the digits its step needs.
+  function tickLabel(v, step) {
+    if (v === 0) return "0";
+    const a = Math.max(Math.abs(v), step);
+    if (a >= 1e5 || a < 1e-3) return v.toExponential(Math.max(0, Math.round(Math.log10(a / step))));
+    return v.toFixed(Math.max(0, -Math.floor(Math.log10(step) + 1e-9)));
   }
 
   function finite(xs) {
@@ -332,6 +346,7 @@
     const ts = finite(t).map(Number);
     let x0 = Math.min(...ts, ...onsets);
     let x1 = Math.max(...ts, ...onsets);
+    if (x0 > 0 && x0 < 0.1 * (x1 - x0)) x0 = 0; // a stream from t = 0: show the origin
     if (!(x1 > x0)) {
       x0 -= 0.5;
       x1 += 0.5;
@@ -346,21 +361,27 @@
     const X = (v) => m.left + ((v - x0) / (x1 - x0)) * pw;
     const Y = (v) => m.top + (1 - (v - y0) / (y1 - y0)) * ph;
 
-    for (const v of niceTicks(y0, y1, 5)) {
+    const yTicks = niceTicks(y0, y1, 5);
+    for (const v of yTicks) {
       svg.appendChild(el("line", { class: "grid", x1: m.left, x2: m.left + pw, y1: Y(v), y2: Y(v) }));
       svg.appendChild(el("text", { class: "tick", x: m.left - 6, y: Y(v) + 4,
-        "text-anchor": "end" }, fmt(v, 3)));
+        "text-anchor": "end" }, tickLabel(v, yTicks.step)));
     }
-    for (const v of niceTicks(x0, x1, 6)) {
+    const xTicks = niceTicks(x0, x1, 6);
+    for (const v of xTicks) {
       svg.appendChild(el("line", { class: "grid", x1: X(v), x2: X(v), y1: m.top, y2: m.top + ph }));
       svg.appendChild(el("text", { class: "tick", x: X(v), y: m.top + ph + 15,
-        "text-anchor": "middle" }, fmt(v, 4)));
+        "text-anchor": "middle" }, tickLabel(v, xTicks.step)));
     }
     svg.appendChild(el("text", { class: "label", x: m.left + pw / 2, y: H - 8,
       "text-anchor": "middle" }, "t [s]"));
     svg.appendChild(el("text", { class: "label", x: 0, y: 0, "text-anchor": "middle",
       transform: `translate(14 ${m.top + ph / 2}) rotate(-90)` }, yLabel));
 
+    const clipId = `clip-${parameter}`;
+    const clip = el("clipPath", { id: clipId });
+    clip.appendChild(el("rect", { x: m.left, y: m.top, width: pw, height: ph }));
+    svg.appendChild(clip);
     if (series.lo && series.hi) {
       const upper = [];
       const lower = [];
@@ -371,7 +392,9 @@
         }
       }
       if (upper.length > 1) {
-        svg.appendChild(el("polygon", { class: "band", points: upper.concat(lower).join(" ") }));
+        svg.appendChild(el("polygon", { class: "band", points: upper.concat(lower).join(" "),
+          "clip-path": `url(#${clipId})` }));
+        desc.push("shaded: minimum to maximum of each interval");
       }
     }
     // Gaps (null values: unexcited stretches) break the line.
@@ -472,6 +495,11 @@
     return s;
   }
 
+  // The service's alarm id (<machine>:<monitor alarm id>); the monitor's own id otherwise.
+  function alarmUid(a) {
+    return a.uid ?? a.id;
+  }
+
   function renderAlarms(alarms) {
     const key = JSON.stringify(alarms);
     if (key === state.rendered.alarms) return;
@@ -482,7 +510,7 @@
     body.replaceChildren();
     for (const a of alarms) {
       const tr = document.createElement("tr");
-      tr.dataset.alarm = a.id;
+      tr.dataset.alarm = alarmUid(a);
       tr.dataset.status = a.status;
       tr.dataset.machine = a.machine ?? "";
       cell(tr, a.machine ?? "");
@@ -491,20 +519,26 @@
       cell(tr, statusBadge(a.kind));
       cell(tr, fmt(a.onset, 6), "num");
       cell(tr, alarmChange(a), "num");
-      const causes = Array.isArray(a.causes) && a.causes.length ? ` (${a.causes.join(", ")})` : "";
-      cell(tr, `${a.part ?? ""}${causes}`);
+      const part = cell(tr, a.part ?? "");
+      if (Array.isArray(a.causes) && a.causes.length) {
+        const c = document.createElement("div");
+        c.className = "help causes";
+        c.textContent = `Possible causes: ${a.causes.join("; ")}.`;
+        part.appendChild(c);
+      }
       cell(tr, statusBadge(a.status));
       const action = cell(tr, "");
       if (a.status === "open") {
         const b = document.createElement("button");
         b.type = "button";
         b.className = "ack";
-        b.dataset.alarm = a.id;
+        b.dataset.alarm = alarmUid(a);
         b.textContent = "Acknowledge";
-        b.setAttribute("aria-label", `Acknowledge alarm ${a.id} (${a.machine ?? ""} ${a.axis ?? ""})`);
+        b.setAttribute("aria-label",
+          `Acknowledge the ${a.kind} alarm of ${a.parameter} on ${a.machine ?? ""} axis ${a.axis}`);
         b.addEventListener("click", () => acknowledge(a, b));
         action.appendChild(b);
-        if (focused === a.id) b.focus();
+        if (focused === alarmUid(a)) b.focus();
       }
       body.appendChild(tr);
     }
@@ -515,8 +549,9 @@
     button.disabled = true;
     button.textContent = "Acknowledging…";
     try {
-      await api("POST", `/v1/alarms/${enc(alarm.id)}/ack`);
-      showMessage(`Alarm ${alarm.id} on ${alarm.machine ?? ""} ${alarm.axis ?? ""} acknowledged.`, true);
+      await api("POST", `/v1/alarms/${enc(alarmUid(alarm))}/ack`);
+      showMessage(`The ${alarm.kind} alarm of ${alarm.parameter} on ${alarm.machine ?? ""} ` +
+        `axis ${alarm.axis} is acknowledged.`, { ok: true });
       await refresh();
     } catch (err) {
       showMessage(explain(err, "acknowledge an alarm"));
@@ -574,7 +609,7 @@
       health = await api("GET", `/v1/machines/${enc(id)}/health`);
     } catch (err) {
       if (err instanceof HttpError && err.status === 404) {
-        showMessage(`Machine ${id} is not registered (HTTP 404).`);
+        showMessage(`Machine ${id} is not registered (HTTP 404).`, { source: "read" });
         state.selected = null;
         section.hidden = true;
         return;
@@ -589,6 +624,8 @@
     $("machine-summary").textContent =
       `Latest sample t = ${fmt(health.t_last, 6)} s. ${statuses || "No axis reported yet."}`;
 
+    // The alarm list (active ones, with the service's ids) and the machine's open alarms
+    // (the monitor's ids, unique within the machine).
     const alarmsOf = state.alarms.filter((a) => (a.machine ?? id) === id);
     for (const a of health.alarms || []) {
       if (!alarmsOf.some((b) => b.id === a.id)) alarmsOf.push(a);
@@ -637,6 +674,7 @@
       if (state.rendered.charts.get(`${id}/${parameter}`) === key) return;
       state.rendered.charts.set(`${id}/${parameter}`, key);
       fig.dataset.points = String(series[i].t.length);
+      fig.dataset.tLast = series[i].t.length ? String(series[i].t[series[i].t.length - 1]) : "";
       fig.dataset.alarms = String(own.length);
       const old = fig.querySelector("svg, p.help");
       const node = series[i].error ? Object.assign(document.createElement("p"),
@@ -667,12 +705,11 @@
       renderFleet(fleetRows(fleet));
       renderAlarms(alarms);
       await renderMachine(state.selected);
-      const box = $("message");
-      if (!box.hidden && !box.classList.contains("ok")) clearMessage();
+      if ($("message").dataset.source === "read") clearMessage();
       $("updated").textContent = `Updated ${new Date().toLocaleTimeString()}; ` +
         `refreshing every ${POLL_MS / 1000} s.`;
     } catch (err) {
-      showMessage(explain(err, "read"));
+      showMessage(explain(err, "read"), { source: "read" });
     }
   }
 
@@ -686,7 +723,6 @@
     stop();
     state.key = key;
     state.configs.clear();
-    state.rendered = { fleet: "", alarms: "", charts: new Map() };
     state.running = true;
     loop();
   }
@@ -719,7 +755,7 @@
       sessionStorage.removeItem(KEY_STORAGE);
       state.key = null;
       $("content").hidden = true;
-      showMessage("The key is forgotten; enter a key to see the fleet.", true);
+      showMessage("The key is forgotten; enter a key to see the fleet.", { ok: true });
       $("api-key").focus();
     });
     window.addEventListener("hashchange", selectFromHash);
