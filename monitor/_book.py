@@ -47,7 +47,30 @@ def direction_name(direction: int) -> str:
 
 
 class AlarmBook:
-    """All alarms of a monitor, the active one per (axis, parameter, direction)."""
+    """All alarms of a monitor: per-channel change records grouped into events.
+
+    A *record* is the change of one channel in one direction (key (axis, parameter,
+    direction)), with the classification and values of its latest assessment; at most
+    one record per key is active. An *event* groups the records of one axis that
+    belong to one physical change; each event is one public :class:`Alarm`
+    (:attr:`alarms`), named after its member with the largest standardized change
+    |magnitude| / sigma_lr, the others listed in ``side_effects``.
+
+    Rules (the module docstring of :mod:`monitor.monitor` states them for users):
+
+    * a detection opens a record only if its change reaches the smallest change with
+      its interval (:func:`reaches_min_change`); a repeat detection of an active record
+      updates it (a re-assessment that does not reach it keeps the previous values);
+    * a new record joins an open event of its axis that already holds its key (a
+      cleared member detected again), or an event of its axis (open, or cleared: it
+      opens again) whose onset span, widened by the grouping window W on both sides,
+      meets the record's onset interval; W is the larger
+      correlation time of the two channels (:func:`correlation_time`): the estimates
+      of one axis are coupled through the estimator's adaptation, whose transient after
+      a change lasts about the time over which its estimates are correlated; among
+      several such events the one with the nearest onset is joined;
+    * an event is cleared when all its records are.
+    """
 
     def __init__(self, channels: Sequence[Channel], causes: CauseTable,
                  settings: MonitorSettings) -> None:
@@ -55,30 +78,61 @@ class AlarmBook:
         self.causes = causes
         self.settings = settings
         self._z = float(norm.ppf(0.5 + settings.confidence / 2.0))
-        self.alarms: list[Alarm] = []
+        self.records: list[Alarm] = []
         self.active: dict[tuple[str, str, str], int] = {}
         self.info: dict[str, dict[str, object]] = {}
+        self.events: list[dict[str, object]] = []
+        self.alarms: list[Alarm] = []
         self.counter = 0
+        self.n_records = 0
 
     # -- queries ---------------------------------------------------------------------
     def is_active(self, channel: Channel, direction: str) -> bool:
         return (channel.axis, channel.parameter, direction) in self.active
 
-    def active_for(self, channel: Channel) -> list[Alarm]:
-        """Active alarms of a channel, most recent detection last."""
-        found = [self.alarms[i] for (ax, p, _), i in self.active.items()
-                 if ax == channel.axis and p == channel.parameter]
-        return sorted(found, key=lambda a: (a.last_detection, a.id))
+    def _event_of(self, record: int) -> int:
+        for e, ev in enumerate(self.events):
+            if record in ev["members"]:
+                return e
+        msg = f"record {record} belongs to no event"
+        raise RuntimeError(msg)
 
     def channel_kind(self, channel: Channel) -> tuple[FaultKind, str | None]:
-        """Kind shown for a channel with active alarms (break wins) and the latest id."""
-        act = self.active_for(channel)
-        if not act:
+        """Kind shown for a channel and the id of the latest active alarm it is part of.
+
+        The kind is that of the active alarms the channel is the named parameter of
+        (break wins); a channel that is only a side effect shows none, with the id.
+        """
+        kinds: list[FaultKind] = []
+        latest: tuple[float, str] | None = None
+        for ev, alarm in zip(self.events, self.alarms, strict=True):
+            if not alarm.active or alarm.axis != channel.axis:
+                continue
+            params = {self.records[i].parameter for i in ev["members"]}
+            if channel.parameter not in params:
+                continue
+            if alarm.parameter == channel.parameter:
+                kinds.append(alarm.kind)
+            mark = (alarm.last_detection, alarm.id)
+            latest = mark if latest is None or mark > latest else latest
+        if latest is None:
             return FaultKind.NONE, None
-        kind = FaultKind.BREAK if any(a.kind is FaultKind.BREAK for a in act) else FaultKind.WEAR
-        return kind, act[-1].id
+        if not kinds:
+            return FaultKind.NONE, latest[1]
+        kind = FaultKind.BREAK if FaultKind.BREAK in kinds else FaultKind.WEAR
+        return kind, latest[1]
 
     # -- events ----------------------------------------------------------------------
+    def accepts(self, channel: Channel, baseline: ChannelBaseline, *, t: float,
+                direction: int, onset_n: int, window: Window) -> bool:
+        """Whether a detection on a channel without an active record of its direction
+        opens one (its change reaches the smallest change; no state is changed)."""
+        fields, onset_fit_n = self._assessment(
+            channel, baseline, window, self._fit(window, baseline), onset_n,
+            self._time_of(window, onset_n), t, direction)
+        return (reaches_min_change(fields, baseline, direction)
+                and _on_its_side(window, onset_fit_n, baseline, direction))
+
     def detect(
         self,
         channel: Channel,
@@ -91,10 +145,9 @@ class AlarmBook:
         window: Window,
         trend: TrendState | None,
     ) -> list[Alarm]:
-        """A CUSUM detection: open a new alarm or update the active one."""
+        """A CUSUM detection: open or update a record, and publish its alarm."""
         dname = direction_name(direction)
         key = (channel.axis, channel.parameter, dname)
-        changed: list[Alarm] = []
         idx = self.active.get(key)
         trend_fields = {
             "trend_level": math.nan if trend is None else trend.level,
@@ -106,12 +159,14 @@ class AlarmBook:
         onset_cusum = self._time_of(window, onset_n)
         if idx is None:
             fit = self._fit(window, baseline)
-            self.counter += 1
-            alarm_id = f"{channel.key}-{dname}-{self.counter}"
             fields, onset_fit_n = self._assessment(channel, baseline, window, fit, onset_n,
                                                    onset_cusum, t, direction)
-            alarm = Alarm(
-                id=alarm_id,
+            if not (reaches_min_change(fields, baseline, direction)
+                    and _on_its_side(window, onset_fit_n, baseline, direction)):
+                return []
+            self.n_records += 1
+            record = Alarm(
+                id=f"{channel.key}-{dname}-{self.n_records}",
                 axis=channel.axis,
                 parameter=channel.parameter,
                 direction=dname,
@@ -128,44 +183,108 @@ class AlarmBook:
                 **fields,
                 **trend_fields,
             )
-            self.alarms.append(alarm)
-            self.active[key] = len(self.alarms) - 1
-            self.info[alarm_id] = {
-                "onset_n": onset_fit_n,
-                "n_post": n_now - onset_fit_n + 1,
-            }
-            changed.append(alarm)
-            changed.extend(self._refresh_partner(channel, dname))
-            return changed
-        alarm = self.alarms[idx]
-        info = self.info[alarm.id]
+            e = self._event_for(record)
+            self.records.append(record)
+            r = len(self.records) - 1
+            if e is None:
+                self.counter += 1
+                self.events.append({"id": f"{channel.axis}-{self.counter}", "members": [r],
+                                    "acknowledged_at": None, "acknowledged": False})
+                self.alarms.append(record)  # placeholder, published below
+                e = len(self.events) - 1
+            else:
+                members = self.events[e]["members"]
+                same = [j for j, i in enumerate(members) if self.records[i].key == record.key]
+                if same:  # a cleared member detected again: it takes its place
+                    old = self.records[members[same[0]]]
+                    self.records[r] = replace(record, detected_at=old.detected_at,
+                                              n_detections=old.n_detections + 1)
+                    members[same[0]] = r
+                else:
+                    members.append(r)
+            self.active[key] = r
+            self.info[record.id] = {"onset_n": onset_fit_n, "n_post": n_now - onset_fit_n + 1}
+            touched = [e, *self._refresh_partner(channel, dname)]
+            return [self._publish(x) for x in dict.fromkeys(touched)]
+        record = self.records[idx]
+        info = self.info[record.id]
         onset_prev = int(info["onset_n"])
         n_post = n_now - onset_prev + 1
         update: dict[str, object] = {
             "last_detection": t,
-            "n_detections": alarm.n_detections + 1,
+            "n_detections": record.n_detections + 1,
             "asymmetric": asymmetric,
             "part": det.part,
             "causes": det.causes,
             **trend_fields,
         }
         enough_before = window.n.size > 0 and int(window.n[0]) <= onset_prev - 2
-        if (not alarm.assessed and window.n.size >= MIN_WINDOW) or (
+        if (not record.assessed and window.n.size >= MIN_WINDOW) or (
             n_post >= REASSESS_GROWTH * int(info["n_post"]) and enough_before
         ):
             fit = self._fit(window, baseline)
             fields, onset_fit_n = self._assessment(channel, baseline, window, fit, onset_n,
-                                                   alarm.onset_cusum, t, direction)
-            update.update(fields)
-            info["onset_n"] = onset_fit_n
+                                                   record.onset_cusum, t, direction)
             info["n_post"] = n_now - onset_fit_n + 1
-        elif alarm.kind is FaultKind.WEAR and not enough_before and window.n.size >= 3:
+            if (reaches_min_change(fields, baseline, direction)
+                    and _on_its_side(window, onset_fit_n, baseline, direction)):
+                update.update(fields)
+                info["onset_n"] = onset_fit_n
+        elif record.kind is FaultKind.WEAR and not enough_before and window.n.size >= 3:
             # the onset has left the window: keep kind and onset, follow the ramp
             update.update(self._wear_refresh(channel, baseline, window, direction))
-        alarm = replace(alarm, **update)
-        self.alarms[idx] = alarm
-        changed.append(alarm)
-        return changed
+        self.records[idx] = replace(record, **update)
+        return [self._publish(self._event_of(idx))]
+
+    def _event_for(self, record: Alarm) -> int | None:
+        """The open event of the record's axis that it joins, if any (class docstring)."""
+        lo, hi = _span([record])
+        tau = _tau(record)
+        best: tuple[float, int] | None = None
+        for e, ev in enumerate(self.events):
+            alarm = self.alarms[e]
+            if alarm.axis != record.axis:
+                continue
+            members = [self.records[i] for i in ev["members"]]
+            if alarm.active and any(m.key == record.key for m in members):
+                return e
+            m_lo, m_hi = _span(members)
+            w = max(tau, *(_tau(m) for m in members))
+            if lo - w <= m_hi and hi + w >= m_lo:
+                dist = abs(record.onset - self.alarms[e].onset)
+                if best is None or dist < best[0]:
+                    best = (dist, e)
+        return None if best is None else best[1]
+
+    def _publish(self, e: int) -> Alarm:
+        """Rebuild the public alarm of event `e` from its records."""
+        ev = self.events[e]
+        members = [self.records[i] for i in ev["members"]]
+        primary = max(members, key=_standardized)  # first of equals: earliest member
+        cleared = all(not m.active for m in members)
+        if cleared:
+            status = AlarmStatus.CLEARED
+        elif ev["acknowledged"]:
+            status = AlarmStatus.ACKNOWLEDGED
+        else:
+            status = AlarmStatus.OPEN
+        others = sorted((m for m in members if m is not primary),
+                        key=lambda m: (m.detected_at, m.id))
+        alarm = replace(
+            primary,
+            id=str(ev["id"]),
+            status=status,
+            detected_at=min(m.detected_at for m in members),
+            last_detection=max(m.last_detection for m in members),
+            n_detections=sum(m.n_detections for m in members),
+            side_effects=tuple({"parameter": m.parameter, "kind": str(m.kind),
+                                "direction": m.direction, "magnitude": m.magnitude,
+                                "detected_at": m.detected_at} for m in others),
+            acknowledged_at=ev["acknowledged_at"],
+            cleared_at=max(m.cleared_at for m in members) if cleared else None,
+        )
+        self.alarms[e] = alarm
+        return alarm
 
     def _wear_refresh(self, channel: Channel, baseline: ChannelBaseline, window: Window,
                       direction: int) -> dict[str, object]:
@@ -188,25 +307,26 @@ class AlarmBook:
         }
 
     def clear(self, channel: Channel, direction: int, t: float) -> Alarm | None:
-        """The parameter is back within bounds: clear the active alarm."""
+        """The parameter is back within bounds: clear its record (and the alarm once all
+        records of its event are cleared); returns the alarm."""
         key = (channel.axis, channel.parameter, direction_name(direction))
         idx = self.active.pop(key, None)
         if idx is None:
             return None
-        alarm = replace(self.alarms[idx], status=AlarmStatus.CLEARED, cleared_at=t)
-        self.alarms[idx] = alarm
-        return alarm
+        self.records[idx] = replace(self.records[idx], status=AlarmStatus.CLEARED,
+                                    cleared_at=t)
+        return self._publish(self._event_of(idx))
 
     def acknowledge(self, alarm_id: str, t: float | None) -> Alarm:
         """Mark an active alarm acknowledged."""
-        for i, alarm in enumerate(self.alarms):
+        for e, alarm in enumerate(self.alarms):
             if alarm.id == alarm_id:
                 if not alarm.active:
                     msg = f"alarm_id {alarm_id!r} is cleared and cannot be acknowledged"
                     raise ValueError(msg)
-                new = replace(alarm, status=AlarmStatus.ACKNOWLEDGED, acknowledged_at=t)
-                self.alarms[i] = new
-                return new
+                self.events[e]["acknowledged"] = True
+                self.events[e]["acknowledged_at"] = t
+                return self._publish(e)
         msg = f"alarm_id must name an alarm of this monitor, got {alarm_id!r}"
         raise ValueError(msg)
 
@@ -224,17 +344,18 @@ class AlarmBook:
         partner = self._partner(channel)
         return partner is not None and not self.is_active(partner, dname)
 
-    def _refresh_partner(self, channel: Channel, dname: str) -> list[Alarm]:
+    def _refresh_partner(self, channel: Channel, dname: str) -> list[int]:
+        """Events whose record of the partner direction is no longer asymmetric."""
         partner = self._partner(channel)
         if partner is None:
             return []
         idx = self.active.get((partner.axis, partner.parameter, dname))
-        if idx is None or not self.alarms[idx].asymmetric:
+        if idx is None or not self.records[idx].asymmetric:
             return []
         det = determine(self.causes, partner.parameter, dname, asymmetric=False)
-        alarm = replace(self.alarms[idx], asymmetric=False, part=det.part, causes=det.causes)
-        self.alarms[idx] = alarm
-        return [alarm]
+        self.records[idx] = replace(self.records[idx], asymmetric=False, part=det.part,
+                                    causes=det.causes)
+        return [self._event_of(idx)]
 
     @staticmethod
     def _time_of(window: Window, n: int) -> float:
@@ -256,6 +377,7 @@ class AlarmBook:
             "excitation_threshold": s.excitation_threshold,
             "confidence": s.confidence,
             "window_samples": s.window_samples,
+            "correlation_time": correlation_time(baseline),
         }
 
     def _assessment(
@@ -288,6 +410,7 @@ class AlarmBook:
                 "value_after": after,
                 "value_after_interval": (after - half_after, after + half_after),
                 "magnitude": after - mean,
+                "magnitude_interval": _interval(after - mean, half_before, half_after),
                 "relative_change": (after - mean) / abs(mean) if mean != 0 else None,
                 "slope": None,
                 "slope_interval": None,
@@ -320,6 +443,8 @@ class AlarmBook:
             "value_after_interval": (fit.value_after - z * fit.value_after_std,
                                      fit.value_after + z * fit.value_after_std),
             "magnitude": fit.value_after - fit.value_before,
+            "magnitude_interval": _interval(fit.value_after - fit.value_before,
+                                            z * fit.value_before_std, z * fit.value_after_std),
             "relative_change": (fit.value_after - mean) / abs(mean) if mean != 0 else None,
             "slope": fit.slope if wear else None,
             "slope_interval": (fit.slope - z * fit.slope_std, fit.slope + z * fit.slope_std)
@@ -336,15 +461,142 @@ class AlarmBook:
     # -- state -----------------------------------------------------------------------
     def to_dict(self) -> dict[str, object]:
         return {
-            "alarms": [a.to_dict() for a in self.alarms],
+            "records": [a.to_dict() for a in self.records],
             "active": [[list(k), i] for k, i in self.active.items()],
             "info": {k: dict(x) for k, x in self.info.items()},
+            "events": [{"id": ev["id"], "members": list(ev["members"]),
+                        "acknowledged": ev["acknowledged"],
+                        "acknowledged_at": ev["acknowledged_at"]} for ev in self.events],
             "counter": self.counter,
+            "n_records": self.n_records,
         }
 
     def load(self, d: Mapping) -> None:
-        self.alarms = [Alarm.from_dict(a) for a in d["alarms"]]
+        """Inverse of :meth:`to_dict`; also reads the book of a version-1 state (one
+        alarm per record, no events: each alarm becomes an event of its own)."""
+        if "records" in d:
+            self.records = [Alarm.from_dict(a) for a in d["records"]]
+            self.events = [{"id": str(ev["id"]), "members": [int(i) for i in ev["members"]],
+                            "acknowledged": bool(ev["acknowledged"]),
+                            "acknowledged_at": None if ev["acknowledged_at"] is None
+                            else float(ev["acknowledged_at"])} for ev in d["events"]]
+            self.n_records = int(d["n_records"])
+        else:
+            self.records = [Alarm.from_dict(a) for a in d["alarms"]]
+            self.events = [{"id": a.id, "members": [i],
+                            "acknowledged": a.status is AlarmStatus.ACKNOWLEDGED,
+                            "acknowledged_at": a.acknowledged_at}
+                           for i, a in enumerate(self.records)]
+            self.n_records = int(d["counter"])
         self.active = {tuple(k): int(i) for k, i in d["active"]}
         self.info = {str(k): {"onset_n": int(x["onset_n"]), "n_post": int(x["n_post"])}
                      for k, x in d["info"].items()}
         self.counter = int(d["counter"])
+        self.alarms = list(self.records[: len(self.events)])
+        for e in range(len(self.events)):
+            self._publish(e)
+
+
+def reaches_min_change(fields: Mapping[str, object], baseline: ChannelBaseline,
+                       direction: int) -> bool:
+    """Whether an assessed change is worth an alarm: it reaches the smallest change.
+
+    With m the channel's smallest change (``design.min_change`` [parameter unit]),
+    d = +1 / -1 the direction, h_b, h_a the half-widths of the values before and
+    after and h = sqrt(h_b^2 + h_a^2) that of the magnitude, both must hold:
+
+    * the change, with its interval, reaches m: d (value_after - value_before) + h >= m;
+    * so does the level after, from the baseline mean mu: d (value_after - mu) + h_a >= m.
+
+    (:class:`AlarmBook` also asks that the values from the onset on lie, on average, on
+    the change's side of mu.)
+
+    A change whose whole interval lies below m is not an alarm; nor is a detection
+    whose level has not left the baseline in its direction (a wiggle after a larger
+    change, seen by the prewhitened CUSUM as a burst of innovations).
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as NS
+    >>> cb = NS(design=NS(min_change=0.5), reference=NS(mean=5.0))
+    >>> f = {"magnitude": 3.0, "magnitude_interval": (2.8, 3.2), "value_after": 8.0,
+    ...      "value_after_interval": (7.9, 8.1)}
+    >>> reaches_min_change(f, cb, 1), reaches_min_change(f, cb, -1)
+    (True, False)
+    >>> wiggle = {"magnitude": -0.05, "magnitude_interval": (-0.2, 0.1),
+    ...           "value_after": 7.95, "value_after_interval": (7.85, 8.05)}
+    >>> reaches_min_change(wiggle, cb, -1)
+    False
+    """
+    m = float(baseline.design.min_change)
+    lo, hi = fields["magnitude_interval"]
+    a_lo, a_hi = fields["value_after_interval"]
+    h = 0.5 * (hi - lo)
+    h_a = 0.5 * (a_hi - a_lo)
+    change = direction * float(fields["magnitude"]) + h
+    level = direction * (float(fields["value_after"]) - baseline.reference.mean) + h_a
+    return bool(change >= m and level >= m)
+
+
+def _on_its_side(window: Window, onset_n: int, baseline: ChannelBaseline,
+                 direction: int) -> bool:
+    """The monitored values from the onset on lie, on average, on the change's side of
+    the baseline mean: d (mean(x[n >= onset]) - mu) > 0 (a change model fitted to a
+    last outlier can extrapolate beyond the baseline while the data stay on the
+    other side)."""
+    post = window.x[window.n >= onset_n]
+    if post.size == 0:
+        return True
+    return bool(direction * (math.fsum(post.tolist()) / post.size - baseline.reference.mean) > 0)
+
+
+def correlation_time(baseline: ChannelBaseline) -> float:
+    """Integrated correlation time of a channel's baseline estimates [s].
+
+    tau = T_s (sigma_lr / sigma)^2 = T_s sum_k rho_k (k over all lags): the time over
+    which the estimates are correlated (T_s for white estimates), with sigma_lr the
+    long-run and sigma the marginal std of the baseline's AR model and T_s the
+    monitored sample period.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as NS
+    >>> ref = NS(std=0.1, long_run_std=0.3)
+    >>> round(correlation_time(NS(reference=ref, design=NS(sample_period=0.5))), 6)
+    4.5
+    """
+    ref = baseline.reference
+    period = float(baseline.design.sample_period)
+    if not ref.std > 0:
+        return period
+    return period * max(1.0, (ref.long_run_std / ref.std) ** 2)
+
+
+def _interval(mag: float, half_before: float, half_after: float) -> tuple[float, float]:
+    h = math.hypot(half_before, half_after)
+    return (mag - h, mag + h)
+
+
+def _standardized(record: Alarm) -> float:
+    """|magnitude| / sigma_lr of a record (0 when unknown)."""
+    std = record.settings.get("long_run_std")
+    if not isinstance(std, float | int) or not std > 0 or not math.isfinite(record.magnitude):
+        return 0.0
+    return abs(record.magnitude) / float(std)
+
+
+def _tau(record: Alarm) -> float:
+    """The grouping window of a record's channel [s] (its correlation time)."""
+    tau = record.settings.get("correlation_time", record.settings.get("sample_period", 0.0))
+    return float(tau) if tau is not None and math.isfinite(float(tau)) else 0.0
+
+
+def _span(records: Sequence[Alarm]) -> tuple[float, float]:
+    """Onset span of records: the union of their onset intervals [s]."""
+    lo, hi = math.inf, -math.inf
+    for r in records:
+        a, b = r.onset_interval
+        a = r.onset if not math.isfinite(a) else a
+        b = r.onset if not math.isfinite(b) else b
+        lo, hi = min(lo, a, r.onset), max(hi, b, r.onset)
+    return lo, hi

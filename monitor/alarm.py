@@ -1,12 +1,17 @@
 """Alarms: what changed, where, how much, since when, why; and their lifecycle.
 
-An alarm is keyed by (axis, parameter, direction of change). Its lifecycle:
+An alarm is one physical event on one axis (:mod:`monitor._book`): the parameter that
+moved (``parameter``: of the parameters of the axis that changed during the event, the
+one with the largest standardized change |magnitude| / sigma_lr) and, in
+``side_effects``, the other parameters of the same axis whose estimates moved with it
+(for example the estimator's transient on viscous after a Coulomb step). Its lifecycle:
 
-* ``open``: raised by a CUSUM detection;
+* ``open``: raised by a CUSUM detection whose change, with its interval, reaches the
+  monitor's smallest change;
 * ``acknowledged``: a user has seen it (:meth:`monitor.Monitor.acknowledge`); it is
   still updated;
-* ``cleared``: the parameter is back within bounds (a CUSUM for the return to the
-  baseline, with the detector's drift and threshold, crossed; see
+* ``cleared``: every parameter of the event is back within bounds (a CUSUM for the
+  return to the baseline crossed and the level since is back; see
   :mod:`monitor.monitor`). A later detection of the same fault opens a new alarm.
 
 While an alarm is open or acknowledged, a repeated detection of the same fault
@@ -41,7 +46,9 @@ class AlarmStatus(StrEnum):
 
 
 _INTERVALS = ("onset_interval", "value_before_interval", "value_after_interval",
-              "slope_interval")
+              "magnitude_interval", "slope_interval")
+#: Keys of one entry of :attr:`Alarm.side_effects`.
+SIDE_EFFECT_KEYS = ("parameter", "kind", "direction", "magnitude", "detected_at")
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -54,9 +61,11 @@ class Alarm:
     Attributes
     ----------
     id : str
-        ``<parameter>_<axis>-<up|down>-<n>``.
+        ``<axis>-<n>``, n counting the monitor's alarms from 1; it stays the same for
+        the alarm's life (also when a later detection names another parameter).
     axis, parameter : str
-        Where (``parameter`` is ``periodic`` for the periodic amplitude).
+        Where (``parameter`` is ``periodic`` for the periodic amplitude): the
+        parameter of the event with the largest standardized change.
     direction : str
         ``"up"`` or ``"down"``.
     kind : FaultKind
@@ -67,13 +76,16 @@ class Alarm:
     onset_cusum : float
         CUSUM change-point estimate (after the statistic's last zero).
     detected_at, last_detection : float
-        First and latest detection time.
+        First and latest detection time of the event (any of its parameters).
     n_detections : int
+        Detections of the event (all its parameters).
     value_before, value_before_interval : float, (float, float)
     value_after, value_after_interval : float, (float, float)
         After the step, or the ramp's value at the last assessment.
-    magnitude : float
-        value_after - value_before.
+    magnitude, magnitude_interval : float, (float, float) or None
+        value_after - value_before, with half-width sqrt(h_before^2 + h_after^2) from
+        the two values' half-widths; in the alarm's direction it reaches the monitor's
+        smallest change: direction * magnitude + half-width >= min_change.
     relative_change : float or None
         (value_after - baseline) / abs(baseline); None for a zero baseline.
     slope, slope_interval : float or None
@@ -99,6 +111,9 @@ class Alarm:
         Kalman trend at the latest detection.
     settings : mapping
         Detector settings (CUSUM design, excitation threshold, ...).
+    side_effects : tuple of dict
+        The other parameters of the axis that moved during the event, in order of
+        detection: ``{"parameter", "kind", "direction", "magnitude", "detected_at"}``.
     acknowledged_at, cleared_at : float or None
 
     Examples
@@ -110,6 +125,8 @@ class Alarm:
     ('x', 'coulomb', 'break', 8.0, 'bearing')
     >>> Alarm.from_dict(d) == a
     True
+    >>> d["side_effects"][0]["parameter"], d["magnitude_interval"]
+    ('viscous', [0.86, 1.14])
     """
 
     id: str
@@ -129,6 +146,7 @@ class Alarm:
     value_after: float
     value_after_interval: tuple[float, float]
     magnitude: float
+    magnitude_interval: tuple[float, float] | None = None
     relative_change: float | None
     slope: float | None
     slope_interval: tuple[float, float] | None
@@ -145,6 +163,7 @@ class Alarm:
     trend_slope: float
     trend_slope_std: float
     settings: Mapping[str, object]
+    side_effects: tuple[Mapping[str, object], ...] = ()
     acknowledged_at: float | None = None
     cleared_at: float | None = None
 
@@ -155,6 +174,17 @@ class Alarm:
         object.__setattr__(self, "kind", FaultKind(self.kind))
         object.__setattr__(self, "status", AlarmStatus(self.status))
         object.__setattr__(self, "settings", MappingProxyType(dict(self.settings)))
+        effects = []
+        for i, e in enumerate(self.side_effects):
+            missing = [k for k in SIDE_EFFECT_KEYS if k not in e]
+            if missing:
+                msg = f"side_effects[{i}] must have keys {list(SIDE_EFFECT_KEYS)}, lacks {missing}"
+                raise ValueError(msg)
+            effects.append(MappingProxyType({
+                "parameter": str(e["parameter"]), "kind": str(FaultKind(e["kind"])),
+                "direction": str(e["direction"]), "magnitude": _float(e["magnitude"]),
+                "detected_at": _float(e["detected_at"])}))
+        object.__setattr__(self, "side_effects", tuple(effects))
 
     @property
     def key(self) -> tuple[str, str, str]:
@@ -189,6 +219,9 @@ class Alarm:
                 value = None if value is None else value.to_dict()
             elif f.name == "settings":
                 value = dict(value)
+            elif f.name == "side_effects":
+                value = [{k: _json_float(x) if isinstance(x, float) else x
+                          for k, x in e.items()} for e in value]
             elif isinstance(value, float):
                 value = _json_float(value)
             out[f.name] = value
@@ -196,10 +229,14 @@ class Alarm:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, object]) -> Alarm:
-        """Inverse of :meth:`to_dict`."""
+        """Inverse of :meth:`to_dict` (a dict of an older torquewatch, without
+        ``side_effects`` and ``magnitude_interval``, reads with none of either)."""
         kwargs: dict[str, object] = {}
         for f in fields(cls):
             value = d[f.name] if f.name in d else None
+            if f.name == "side_effects":
+                value = () if value is None else tuple(value)
+
             if f.name in _INTERVALS:
                 value = None if value is None else tuple(
                     math.nan if x is None else float(x) for x in value)
@@ -218,6 +255,10 @@ class Alarm:
     __hash__ = None  # type: ignore[assignment]
 
 
+def _float(x: object) -> float:
+    return math.nan if x is None else float(x)
+
+
 def _json_float(x: float) -> float | None:
     return float(x) if x is not None and math.isfinite(x) else None
 
@@ -225,14 +266,17 @@ def _json_float(x: float) -> float | None:
 def _example_alarm() -> Alarm:
     """A small hand-made alarm for doctests."""
     return Alarm(
-        id="coulomb_x-up-1", axis="x", parameter="coulomb", direction="up",
+        id="x-1", axis="x", parameter="coulomb", direction="up",
         kind=FaultKind.BREAK, status=AlarmStatus.OPEN, onset=8.0,
         onset_interval=(7.9, 8.1), onset_cusum=8.2, detected_at=9.0, last_detection=9.0,
         n_detections=1, value_before=5.0, value_before_interval=(4.9, 5.1),
         value_after=6.0, value_after_interval=(5.9, 6.1), magnitude=1.0,
-        relative_change=0.2, slope=None, slope_interval=None, baseline=5.0,
+        magnitude_interval=(0.86, 1.14), relative_change=0.2, slope=None, slope_interval=None,
+        baseline=5.0,
         excitation=0.8, part="bearing", causes=("damaged bearing",), asymmetric=False,
         remaining_life=None, log_likelihood_ratio=12.0, distinguishable=True,
         assessed=True, trend_level=5.9, trend_slope=0.1, trend_slope_std=0.05,
         settings={"drift": 0.5},
+        side_effects=({"parameter": "viscous", "kind": "wear", "direction": "down",
+                       "magnitude": -0.4, "detected_at": 9.0},),
     )

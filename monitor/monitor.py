@@ -142,6 +142,10 @@ class _Run:
         self.cusum_state: CusumState | None = None
         self.trend_state: TrendState | None = None
 
+    def values(self, lo: int, hi: int) -> list[float]:
+        """Monitored values of channel samples lo..hi (those still in the buffer)."""
+        return [e[2] for e in self.buffer if lo <= e[0] <= hi]
+
     def window(self, n_keep: int) -> Window:
         rows = [e for e in self.buffer if e[0] >= self.window_from][-n_keep:]
         cols = list(zip(*rows, strict=True)) if rows else [[]] * 6
@@ -740,7 +744,7 @@ def _events(book: AlarmBook, ch: Channel, cb: ChannelBaseline, run: _Run, alarm:
             run.ret_start[d] = n
         elif g == 0.0:
             run.ret_start[d] = -1
-        if g > cb.design.threshold:
+        if g > cb.design.threshold and _back(run, cb, d, run.ret_start[d], n, window_samples):
             cleared = book.clear(ch, d, t)
             if cleared is not None:
                 changed.append(cleared)
@@ -748,6 +752,23 @@ def _events(book: AlarmBook, ch: Channel, cb: ChannelBaseline, run: _Run, alarm:
             g = 0.0
             run.ret_start[d] = -1
         run.g_ret[d] = g
+
+
+def _back(run: object, cb: ChannelBaseline, direction: int, n_from: int, n: int,
+          window_samples: int) -> bool:
+    """The level since the return began is back within half the designed change.
+
+    The mean of the monitored values since the return statistic left zero (as far as
+    the window reaches), x_bar, must satisfy d (x_bar - mu) < min_change_used / 2: the
+    return CUSUM runs on prewhitened innovations, which a burst (a wiggle after a
+    change) can drive without the level having come back.
+    """
+    lo = max(n_from if n_from >= 0 else n, n - window_samples + 1)
+    xs = run.values(lo, n)
+    if not xs:
+        return True
+    mean = math.fsum(xs) / len(xs)
+    return direction * (mean - cb.reference.mean) < 0.5 * cb.design.min_change_used
 
 
 def _health(channels: Sequence[Channel], params: list[ParameterHealth],

@@ -184,11 +184,15 @@ class MonitorResult:
 class _BatchRun:
     """The part of the monitor's per-channel runtime that :func:`_events` touches."""
 
-    def __init__(self) -> None:
+    def __init__(self, x: FloatArray) -> None:
         self.g_ret = {1: 0.0, -1: 0.0}
         self.ret_start = {1: -1, -1: -1}
         self.window_from = 0
         self.n_now = 0
+        self._x = x.tolist()
+
+    def values(self, lo: int, hi: int) -> list[float]:
+        return self._x[max(lo, 0):hi + 1]
 
     def window(self, n_keep: int) -> tuple[int, int, int]:
         return (self.n_now, self.window_from, n_keep)
@@ -197,29 +201,44 @@ class _BatchRun:
 class _Recorder:
     """Stands in for the alarm book in a per-channel pass and records the events.
 
-    Whether an alarm of the channel is active depends only on the channel's own
-    detections and clears, so the pass can run channel by channel; the events are
-    applied to the real book afterwards in the streaming order.
+    Whether a record of the channel is active depends only on the channel's own
+    detections (opened if the book accepts them: :meth:`AlarmBook.accepts`, a function
+    of the channel's window) and clears, so the pass can run channel by channel; the
+    events are applied to the real book afterwards in the streaming order.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, book: AlarmBook, window: Window) -> None:
         self.active = {1: False, -1: False}
         self.events: list[tuple] = []
         self.bin = 0
+        self._book = book
+        self._window = window
 
     def is_active(self, channel: Channel, dname: str) -> bool:
         return self.active[1 if dname == "up" else -1]
 
     def detect(self, channel: Channel, baseline, *, t, direction, onset_n, n_now, window,
                trend) -> list:
-        self.active[direction] = True
         self.events.append((self.bin, "detect", t, direction, onset_n, n_now, window))
+        if not self.active[direction]:
+            self.active[direction] = self._book.accepts(
+                channel, baseline, t=t, direction=direction, onset_n=onset_n,
+                window=_slice(self._window, window))
         return []
 
     def clear(self, channel: Channel, direction: int, t: float) -> None:
         self.active[direction] = False
         self.events.append((self.bin, "clear", t, direction))
         return None
+
+
+def _slice(win: Window, spec: tuple[int, int, int]) -> Window:
+    """The window the streaming monitor holds: (n_now, window_from, n_keep) of `win`."""
+    n_now, window_from, n_keep = spec
+    lo = max(window_from, n_now - n_keep + 1)
+    sel = slice(lo, n_now + 1)
+    return Window(n=win.n[sel], t=win.t[sel], x=win.x[sel], w=win.w[sel],
+                  exc=win.exc[sel], start=win.start[sel])
 
 
 def replay_monitor(
@@ -355,8 +374,8 @@ def replay_monitor(
             z_all[d_idx, c] = z
             gu_all[d_idx, c] = gu
             gd_all[d_idx, c] = gd
-            rec = _Recorder()
-            run = _BatchRun()
+            rec = _Recorder(book, windows[-1])
+            run = _BatchRun(x)
             zl = z.tolist()
             for k in range(d_idx.size):
                 alarm = dirs[k] != 0
@@ -372,12 +391,8 @@ def replay_monitor(
         for i_bin, c, _, e, wi in events:
             ch, cb = channels[c], calibrated[c]
             if e[1] == "detect":
-                _, _, t_e, direction, onset_n, n_now, (n_ref, window_from, n_keep) = e
-                win = windows[wi]
-                lo = max(window_from, n_now - n_keep + 1)
-                sel = slice(lo, n_now + 1)
-                window = Window(n=win.n[sel], t=win.t[sel], x=win.x[sel], w=win.w[sel],
-                                exc=win.exc[sel], start=win.start[sel])
+                _, _, t_e, direction, onset_n, n_now, spec = e
+                window = _slice(windows[wi], spec)
                 ts = TrendState(*(float(a[i_bin, c]) for a in trend))
                 book.detect(ch, cb, t=t_e, direction=direction, onset_n=onset_n,
                             n_now=n_now, window=window, trend=ts)
