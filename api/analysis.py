@@ -99,6 +99,7 @@ from plant.sources import (
 from ._types import FloatArray
 from .analysis_report import AnalysisReport, EstimateTable, write_report
 from .machine_config import MachineConfig, ModelPlan, load_machine_config, model_plan
+from .model_check import check_runs
 from .runs import IdentifyTask, RunEstimates, SkippedRun, run_tasks
 
 #: Gap between consecutive runs on relative time, in identification windows.
@@ -251,7 +252,15 @@ def analyze(
     used = replace(config, window=window)
     health, alarms, trends, base_info, result, notes = _monitor(table, runs, offsets, used,
                                                                baseline_n, base_choice)
+    stale_after = _stale_after(result, baseline_n, window)
+    health = _trusted_health(health, result, channels, stale_after, base_choice, table,
+                             used, notes)
+    health, alarms = _gate_on_model(health, alarms, choice.baseline_fits, sources[0].kind,
+                                    used)
     chosen = _settings_chosen(config, choice, base_choice, table, runs)
+    chosen["monitor"]["stale_after"] = {"value": stale_after, "reason": (
+        f"twice the longest unexcited stretch of the baseline, at least "
+        f"{STALE_WINDOWS} windows: shorter stops keep the last trusted status")}
     report = AnalysisReport(
         runs=tuple(runs), ordering=ordering, time_base=time_base, offsets=offsets,
         estimates=table, health=MappingProxyType(health), alarms=tuple(alarms),
@@ -360,6 +369,7 @@ class WindowChoice:
     span: float | None = None
     enough: bool = True
     needed: Mapping[str, float] | None = None
+    baseline_fits: tuple[RunEstimates, ...] = ()
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -401,9 +411,6 @@ def _choose_window(config: MachineConfig, plan: ModelPlan, sources: Sequence[Rec
     """The window (module doc, step 3): configured, or the longest candidate not longer
     than the motion needs that still gives the monitor's minimum of excited estimates in
     the baseline stretch."""
-    if config.window is not None:
-        return WindowChoice(window=float(config.window),
-                            reason="[identification] window of the machine config")
     n_runs = len(sources)
     read = ref_run.t_last - ref_run.t_first
     whole = read < config.reference_duration - 2.0 * ref_run.dt
@@ -423,12 +430,15 @@ def _choose_window(config: MachineConfig, plan: ModelPlan, sources: Sequence[Rec
     grid = [w_min]
     while grid[-1] * WINDOW_STEP <= top * (1.0 + 1e-9):
         grid.append(grid[-1] * WINDOW_STEP)
-    grid = [round(w, 6) for w in grid]
+    grid = [round(w, 6) for w in grid] if config.window is None else []
     probes = run_tasks(
         [replace(task(s, reference=reference, span=span if n_runs == 1 else None,
                       window=None), probe_windows=tuple(grid)) for s in sources[:n_probe]],
         scheduler=scheduler, workers=workers, progress=None)
-    probes = [r for r in probes if isinstance(r, RunEstimates)]
+    probes = [r for r in probes if isinstance(r, RunEstimates)] or [ref_run]
+    if config.window is not None:
+        return WindowChoice(window=float(config.window), baseline_fits=tuple(probes),
+                            reason="[identification] window of the machine config")
     channels = monitored_channels(ref_run.labels, config.monitor.parameters,
                                   axes=ref_run.axis_names)
     thr = config.monitor.excitation_threshold
@@ -475,7 +485,7 @@ def _choose_window(config: MachineConfig, plan: ModelPlan, sources: Sequence[Rec
                  "the baseline stretch")
         return WindowChoice(
             window=grid[k], candidates=tuple(rows), span=span_used,
-            reason=(f"{reach}{limit}; {grid[k]:.3g} s gives "
+            baseline_fits=tuple(probes), reason=(f"{reach}{limit}; {grid[k]:.3g} s gives "
                     f"{rows[k]['excited_estimates']} excited estimates of every monitored "
                     f"parameter in {where} (the monitor needs {BASELINE_SAMPLES}); "
                     f"windows from {w_min:.3g} s ({SAMPLES_PER_PARAMETER} samples per "
@@ -490,6 +500,7 @@ def _choose_window(config: MachineConfig, plan: ModelPlan, sources: Sequence[Rec
                   "recording_seconds": (BASELINE_SAMPLES / rate) / BASELINE_SHARE}
     return WindowChoice(
         window=grid[k], candidates=tuple(rows), span=span_used, enough=False, needed=needed,
+        baseline_fits=tuple(probes),
         reason=(f"no window gives the monitor's {BASELINE_SAMPLES} excited estimates of every "
                 f"monitored parameter in {where}: the best, {grid[k]:.3g} s, gives {n_valid}"))
 
@@ -644,6 +655,211 @@ def _monitor(table: EstimateTable, runs: Sequence[RunEstimates], offsets: FloatA
                       "unit": _channel_unit(p, a, unit_of)}
         trends[a] = out
     return health, alarms, trends, info, result, notes
+
+
+#: A trusted estimate is stale after at least this many windows without one.
+STALE_WINDOWS = 3
+#: Mechanisms read from these recording formats are serial arms (their SOURCE.md): the
+#: cartesian model (independent axes) has no gravity or coupling for them.
+SERIAL_ARM_FORMATS = {"schunk": "the Schunk six-axis arm", "kuka": "the KUKA KR300 arm"}
+#: Two-sided level of the baseline's own steadiness test (first half against second).
+BASELINE_TEST_LEVEL = 0.001
+
+
+def _stale_after(result: object, baseline_n: int, window: float) -> float:
+    """Twice the longest run of unexcited estimates in the baseline [s], >= 3 windows."""
+    least = STALE_WINDOWS * window
+    if result is None or not len(result.t):
+        return least
+    valid = np.asarray(result.valid[:baseline_n], dtype=bool)
+    t = np.asarray(result.t[:baseline_n])
+    longest = 0.0
+    for c in range(valid.shape[1]):
+        ok = np.nonzero(valid[:, c])[0]
+        if ok.size > 1:
+            longest = max(longest, float(np.max(np.diff(t[ok]))))
+    return max(least, 2.0 * longest)
+
+
+def _trusted_health(health: dict, result: object, channels: Sequence[Channel],
+                    stale_after: float, base: BaselineChoice, table: EstimateTable,
+                    config: MachineConfig, notes: list[str]) -> dict:
+    """Axis health that means what it says (INTERFACES.md): not_enough_baseline with the
+    seconds still needed, the latest trusted estimate's time, stale and not_excited,
+    and the baseline's own steadiness test."""
+    out = {}
+    for axis, h in health.items():
+        h = dict(h)
+        status = str(h.get("status"))
+        chans = [(c, ch) for c, ch in enumerate(channels) if ch.axis == axis]
+        calibrated = set() if result is None or result.baseline is None else set(
+            result.baseline.keys)
+        t_trusted = None
+        since: dict[str, float] = {}
+        if result is not None and len(result.t):
+            t = np.asarray(result.t)
+            for c, ch in chans:
+                ok = np.nonzero(np.asarray(result.valid[:, c], dtype=bool))[0]
+                ok = ok[ok >= base.n_rows] if ch.key in calibrated else ok[:0]
+                if ok.size:
+                    tc = float(t[ok[-1]])
+                    t_trusted = tc if t_trusted is None else min(t_trusted, tc)
+                    if ok[-1] < t.size - 1:
+                        since[ch.parameter] = float(t[ok[-1] + 1])
+                else:
+                    since[ch.parameter] = float(t[min(base.n_rows, t.size - 1)])
+        t_now = float(table.t_history[-1]) if table.n_rows else None
+        stale = bool(t_trusted is None or (t_now is not None and t_now - t_trusted > stale_after))
+        h["t_trusted"] = t_trusted
+        h["stale"] = stale
+        h["stale_after"] = stale_after
+        missing = [ch.key for _, ch in chans if ch.key not in calibrated]
+        if status in ("break", "wear"):
+            pass
+        elif missing:
+            status = "not_enough_baseline"
+            needed = base.needed or {}
+            h["baseline_needed"] = needed.get("baseline_seconds")
+            h["recording_needed"] = needed.get("recording_seconds")
+            why = (result.baseline.uncalibrated if result is not None and result.baseline
+                   is not None else {})
+            h["reason"] = ("the baseline has too few excited estimates of "
+                           + ", ".join(missing)
+                           + (f" ({'; '.join(why[k] for k in missing if k in why)})" if why
+                              else "")
+                           + (f"; about {needed['baseline_seconds']:.0f} s more of healthy, "
+                              f"excited recording are needed (a recording of about "
+                              f"{needed['recording_seconds']:.0f} s at the defaults)"
+                              if needed.get("baseline_seconds") is not None else
+                              "; record longer, with motion that moves every axis"))
+        elif stale and since:
+            status = "not_excited"
+        else:
+            status = "healthy"
+        if since:
+            h["not_excited"] = since
+        if status != "not_enough_baseline":
+            change = _baseline_steadiness(result, chans, base.n_rows, config)
+            if change:
+                status = "not_enough_baseline"
+                h["baseline_change"] = change
+                h["baseline_needed"] = float(
+                    table.t_history[base.n_rows - 1] - table.t_history[0])
+                h["reason"] = ("the baseline stretch is not steady (a fault inside it?): "
+                               + "; ".join(f"{k} changed by {v['change']:.3g} at about "
+                                           f"t = {v['at']:.4g} s ({v['z']:.1f} std) and "
+                                           "stayed" for k, v in change.items())
+                               + "; give a healthy stretch ([baseline] duration) or record "
+                               "a healthy start")
+                notes.append(f"axis {axis}: " + h["reason"])
+        h["status"] = status
+        out[axis] = h
+    return out
+
+
+def _baseline_steadiness(result: object, chans: Sequence[tuple[int, Channel]], n_base: int,
+                         config: MachineConfig) -> dict[str, dict[str, float]]:
+    """Channels with a persistent step inside the baseline (a fault in it).
+
+    The step test: for every split k of the baseline's n excited values (at least 4 on
+    each side), d_k = mean(x[k:]) - mean(x[:k]) and z_k = d_k / (s sqrt(kappa (1/k +
+    1/(n - k)))), s the scatter about the two segment medians (MAD, robust to the step
+    and outliers) and kappa = (1 + rho) / (1 - rho) for its lag-1 autocorrelation rho
+    (the baseline's own long-run std cannot serve: the step inflates it). The largest
+    |z_k| is significant at BASELINE_TEST_LEVEL with a Bonferroni correction over the
+    splits. A fault leaves everything after the baseline on the new level: with a, b
+    the means before and after the split and c the mean after the baseline, flagged
+    when |b - a| and |c - a| exceed the smallest change worth detecting, with the same
+    sign, and c lies within a third of |b - a| of b. A slow healthy variation of the
+    motion (a speed swing) also splits the baseline, but c, over the rest of the
+    recording, then lies between a and b. The monitor cannot see such a change: it is
+    calibrated on it."""
+    from scipy.stats import norm
+
+    if result is None or result.baseline is None:
+        return {}
+    out = {}
+    valid_all = np.asarray(result.valid, dtype=bool)
+    values = np.asarray(result.value)
+    edge = 4
+    for c, ch in chans:
+        if ch.key not in result.baseline.keys:
+            continue
+        ok = np.nonzero(valid_all[:n_base, c])[0]
+        rest = np.nonzero(valid_all[n_base:, c])[0] + n_base
+        n = ok.size
+        if n < 2 * edge or rest.size < edge:
+            continue
+        x = values[ok, c]
+        after = float(np.mean(values[rest, c]))
+        cs = np.cumsum(x)
+        k = np.arange(edge, n - edge + 1)
+        mean_a = cs[k - 1] / k
+        mean_b = (cs[-1] - cs[k - 1]) / (n - k)
+        best, best_z = None, 0.0
+        for j, kk in enumerate(k):
+            resid = np.concatenate((x[:kk] - np.median(x[:kk]), x[kk:] - np.median(x[kk:])))
+            scale = 1.4826 * float(np.median(np.abs(resid)))
+            if scale <= 0:
+                continue
+            rho = float(np.clip(np.corrcoef(resid[:-1], resid[1:])[0, 1], 0.0, 0.9)) if (
+                np.std(resid) > 0) else 0.0
+            sd = scale * math.sqrt((1.0 + rho) / (1.0 - rho) * (1.0 / kk + 1.0 / (n - kk)))
+            z = (mean_b[j] - mean_a[j]) / sd
+            if abs(z) > abs(best_z):
+                best, best_z = j, z
+        if best is None:
+            continue
+        z_crit = float(norm.ppf(1.0 - BASELINE_TEST_LEVEL / (2.0 * k.size)))
+        a_, b_ = float(mean_a[best]), float(mean_b[best])
+        delta = b_ - a_
+        smallest = config.monitor.min_change_for(ch, result.baseline.channel(ch.key)
+                                                 .reference.mean)
+        persistent = (abs(after - a_) > smallest and (after - a_) * delta > 0
+                      and abs(after - b_) < abs(delta) / 3.0)
+        if abs(best_z) > z_crit and abs(delta) > smallest and persistent:
+            t_split = float(np.asarray(result.t)[ok[int(k[best])]])
+            out[ch.parameter] = {"change": delta, "z": float(best_z), "at": t_split,
+                                 "min_change": smallest, "after": after - a_}
+    return out
+
+
+def _gate_on_model(health: dict, alarms: list, runs: Sequence[RunEstimates], kind: str,
+                   config: MachineConfig) -> tuple[dict, list]:
+    """No alarm where the model does not fit (api.model_check) or the mechanism is not
+    modelled: those axes get model_mismatch / not_modelled, their alarms are withheld.
+
+    The check reads the batch fits of the baseline stretch (`runs`: the first third of
+    a recording, or the first third of the runs), where the parameters are constant by
+    assumption: a fit across a fault would not fit, because of the fault."""
+    checks = check_runs(runs)
+    out = {}
+    withheld: set[str] = set()
+    for axis, h in health.items():
+        h = dict(h)
+        check = checks[axis]
+        h["model_check"] = check.to_dict()
+        own = [a for a in alarms if a.get("axis") == axis]
+        if kind in SERIAL_ARM_FORMATS and config.model.mechanism == "cartesian":
+            h["status"] = "not_modelled"
+            h["reason"] = (f"{SERIAL_ARM_FORMATS[kind]} is a serial arm: its joints carry "
+                           "gravity and coupling torques that the cartesian model "
+                           "(independent axes) does not have, and this mechanism is not "
+                           "modelled yet; no health is inferred from its coefficients")
+        elif not check.fits:
+            h["status"] = "model_mismatch"
+            h["reason"] = "the model does not fit: " + "; ".join(check.reasons)
+        else:
+            out[axis] = h
+            continue
+        if own:
+            h["alarms_withheld"] = len(own)
+            withheld.add(axis)
+        h["open_alarms"] = []
+        for k in ("baseline_needed", "recording_needed", "baseline_change"):
+            h.pop(k, None)
+        out[axis] = h
+    return out, [a for a in alarms if a.get("axis") not in withheld]
 
 
 def _channel_unit(parameter: str, axis: str, unit_of: Mapping[str, str]) -> str | None:

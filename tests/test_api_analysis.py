@@ -48,6 +48,8 @@ WEAR_FROM = 5  # viscous_x grows from this run on
 WEAR_STEP = 0.04  # relative growth per run
 REAL = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real"
 PARAMETER_NAMES = {"coulomb", "viscous", "sqrt", "inertia", "periodic"}
+STATUSES = {"healthy", "break", "wear", "not_enough_baseline", "not_excited", "model_mismatch",
+            "not_modelled"}
 
 
 def _noisy_xy_table():
@@ -308,10 +310,10 @@ def test_unix_runs_must_not_overlap(tmp_path) -> None:
         analyze([tmp_path], machine_config=FAST, workers=1)
 
 
-def test_short_history_reports_insufficient_excitation(tmp_path) -> None:
+def test_short_history_reports_not_enough_baseline(tmp_path) -> None:
     r = analyze([_synthetic(tmp_path / "short.csv", duration=8.0)], machine_config=FAST,
                 workers=1)
-    assert r.status == {"x": "insufficient_excitation"}
+    assert r.status == {"x": "not_enough_baseline"}
     assert "nothing is left to test" in " ".join(r.warnings)
     assert r.baseline["uncalibrated"]
 
@@ -512,4 +514,4 @@ def test_emps_history_is_identified(tmp_path) -> None:
     np.testing.assert_allclose([got["inertia_x"], got["coulomb_x"], got["viscous_x"]],
                                [95.11, 20.39, 203.5], rtol=0.02)
     assert r.estimates.n_rows > 20 and all(math.isfinite(x) for x in r.estimates.t)
-    assert r.status["x"] in {"healthy", "insufficient_excitation", "break", "wear"}
+    assert r.status["x"] in STATUSES

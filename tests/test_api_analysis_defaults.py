@@ -1,0 +1,118 @@
+"""analyze at its defaults on the recordings people have (issue 7): one 60-s recording,
+someone else's controller, a trajectory it was not built with.
+
+The new user's case: a two-axis XY-table recorded for 60 s at 1 kHz (t, q, f per axis),
+a PID with nominal feed-forward (plant.controllers via api.scenario, kind "pid"), a
+circle whose angular speed swings slowly (plant.trajectories.VaryingCircle), 0.5 N
+force noise and a 1 um encoder. One batch, seed 21: run 0 has the Coulomb friction of
+x rising by half (8 -> 12 N) at t = 31 s, run 1 is healthy, run 2 has the same rise at
+t = 12 s, inside the first third that is the baseline.
+
+Measured here (seeded): window 0.85 s chosen (20 excited estimates of every monitored
+parameter in the first 20 s); run 0: one alarm, x coulomb break, onset 30.6 s
+(tolerance 3 s, the test set's), magnitude 3.94 N (true 4 N, tolerance 15 %); y
+healthy. Run 1: no alarm, both axes healthy. Run 2: x not_enough_baseline with the
+baseline's step (+4.2 N at 12.3 s, z = 41; the smallest change is 1.1 N), no alarm.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from api.analysis import analyze
+from plant.recording import Samples, write_recording
+
+ONSET = 31.0  # [s]
+EARLY = 12.0  # [s], inside the baseline
+
+
+@pytest.fixture(scope="module")
+def recordings(tmp_path_factory) -> dict[str, Path]:
+    from api.scenario import ControllerConfig, Scenario, run_scenario
+    from plant.faults import AbruptFault
+    from plant.model import xy_table
+    from plant.trajectories import VaryingCircle
+
+    plant = xy_table(force_noise_x=0.5, force_noise_y=0.5, encoder_resolution_x=1e-6,
+                     encoder_resolution_y=1e-6)
+    scenario = Scenario(plant=plant, trajectory=VaryingCircle(),
+                        controller=ControllerConfig(kind="pid"), duration=60.0, seed=21)
+    faults = ((AbruptFault(axis="x", parameter="coulomb", t_start=ONSET, factor=1.5),), (),
+              (AbruptFault(axis="x", parameter="coulomb", t_start=EARLY, factor=1.5),))
+    res = run_scenario(scenario, faults_per_run=faults)
+    root = tmp_path_factory.mktemp("newuser")
+    out = {}
+    for k, name in enumerate(("break", "healthy", "early")):
+        s = res.to_samples(k)
+        path = root / f"{name}.csv"
+        write_recording(Samples(t=s.t, q=s.q, f=s.f, q_ref=s.q_ref, axis_names=s.axis_names),
+                        path)
+        out[name] = path
+    return out
+
+
+@pytest.mark.slow
+def test_new_user_recording_gives_the_break_at_defaults(recordings) -> None:
+    r = analyze([recordings["break"]], workers=1)
+    assert [(a["axis"], a["parameter"], a["kind"], a["direction"]) for a in r.alarms] == [
+        ("x", "coulomb", "break", "up")]
+    a = r.alarms[0]
+    assert abs(a["onset"] - ONSET) <= 3.0  # measured 0.44 s early
+    np.testing.assert_allclose(a["magnitude"], 4.0, rtol=0.15)  # measured 3.94 N
+    assert r.status == {"x": "break", "y": "healthy"}
+    chosen = r.to_json_dict()["settings"]["chosen"]
+    w = chosen["window"]
+    assert w["value"] == r.config.window and 0.3 <= w["value"] <= 1.0
+    assert "excited estimates" in w["reason"] and len(w["candidates"]) >= 2
+    # the baseline lies in the first third (20 s) and holds the monitor's 20 estimates
+    assert chosen["baseline"]["t_end"] <= 20.0
+    assert min(chosen["baseline"]["excited_estimates"].values()) >= 20
+    assert "first third" in chosen["baseline"]["reason"]
+    for h in r.health.values():
+        assert h["t_trusted"] is not None and h["stale"] is False and h["stale_after"] > 0
+        assert h["model_check"]["fits"] is True
+
+
+@pytest.mark.slow
+def test_new_user_healthy_recording_is_healthy(recordings) -> None:
+    r = analyze([recordings["healthy"]], workers=1)
+    assert r.alarms == ()
+    assert r.status == {"x": "healthy", "y": "healthy"}
+    # the last window of the file is not excited: the last trusted status stands
+    for h in r.health.values():
+        assert 59.0 - r.config.window <= h["t_trusted"] <= 60.0
+
+
+@pytest.mark.slow
+def test_fault_inside_the_baseline_is_said_not_hidden(recordings) -> None:
+    r = analyze([recordings["early"]], workers=1)
+    assert r.alarms == ()
+    x = r.health["x"]
+    assert x["status"] == "not_enough_baseline"
+    change = x["baseline_change"]["coulomb"]
+    assert change["change"] > 2.0 and change["z"] > 5.0  # measured +4.2 N, z = 41
+    assert abs(change["at"] - EARLY) < 2.0  # measured 12.3 s
+    assert "not steady" in x["reason"] and x["baseline_needed"] > 0
+    assert r.status["y"] == "healthy"
+
+
+@pytest.mark.slow
+def test_too_short_recording_says_what_is_needed(recordings, tmp_path) -> None:
+    from plant.recording import read_recording
+
+    s = read_recording(recordings["healthy"])
+    keep = s.t < 12.0
+    short = tmp_path / "short.csv"
+    write_recording(Samples(t=s.t[keep], q=s.q[keep], f=s.f[keep], axis_names=s.axis_names),
+                    short)
+    r = analyze([short], workers=1)
+    assert r.alarms == ()
+    for h in r.health.values():
+        assert h["status"] == "not_enough_baseline"
+        # measured: about 20 s more baseline, a recording of about 35 s
+        assert 5.0 < h["baseline_needed"] < 60.0
+        assert 20.0 < h["recording_needed"] < 120.0
+        assert "more of healthy" in h["reason"]
