@@ -662,8 +662,12 @@ STALE_WINDOWS = 3
 #: Mechanisms read from these recording formats are serial arms (their SOURCE.md): the
 #: cartesian model (independent axes) has no gravity or coupling for them.
 SERIAL_ARM_FORMATS = {"schunk": "the Schunk six-axis arm", "kuka": "the KUKA KR300 arm"}
-#: Two-sided level of the baseline's own steadiness test (first half against second).
+#: Two-sided level of the baseline's own step test.
 BASELINE_TEST_LEVEL = 0.001
+#: A step inside the baseline is flagged only above this many smallest changes: real
+#: records whose model fits only approximately shift their estimates with the operating
+#: point (EMPS: viscous +1.8 smallest changes between its two trajectories).
+BASELINE_STEP_FACTOR = 2.0
 
 
 def _stale_after(result: object, baseline_n: int, window: float) -> float:
@@ -770,7 +774,8 @@ def _baseline_steadiness(result: object, chans: Sequence[tuple[int, Channel]], n
     splits. A fault leaves everything after the baseline on the new level: with a, b
     the means before and after the split and c the mean after the baseline, flagged
     when |b - a| and |c - a| exceed the smallest change worth detecting, with the same
-    sign, and c lies within a third of |b - a| of b. A slow healthy variation of the
+    sign, c lies within a third of |b - a| of b, and |b - a| exceeds
+    BASELINE_STEP_FACTOR times the smallest change. A slow healthy variation of the
     motion (a speed swing) also splits the baseline, but c, over the rest of the
     recording, then lies between a and b. The monitor cannot see such a change: it is
     calibrated on it."""
@@ -817,7 +822,7 @@ def _baseline_steadiness(result: object, chans: Sequence[tuple[int, Channel]], n
                                                  .reference.mean)
         persistent = (abs(after - a_) > smallest and (after - a_) * delta > 0
                       and abs(after - b_) < abs(delta) / 3.0)
-        if abs(best_z) > z_crit and abs(delta) > smallest and persistent:
+        if abs(best_z) > z_crit and abs(delta) > BASELINE_STEP_FACTOR * smallest and persistent:
             t_split = float(np.asarray(result.t)[ok[int(k[best])]])
             out[ch.parameter] = {"change": delta, "z": float(best_z), "at": t_split,
                                  "min_change": smallest, "after": after - a_}

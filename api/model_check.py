@@ -29,14 +29,16 @@ simulated recordings of the XY-table (0.5 N force noise, 1 um encoder; the defau
 model leaves out its sqrt friction and periodic disturbance) under a PID with
 nominal feed-forward, a PD with feed-forward, a plain PD and the adaptive
 controller, each on the circle, the circle at varying speed, point-to-point moves
-with dwell and a multi-sine (16 recordings, 32 axes), the largest figures were
-e = 0.099 and s = 0.062 (a PD on point-to-point moves, where the dwell's static
-friction is not in the model) and no estimate was inadmissible (least
-theta / std = +9). EMPS (real, a prismatic drive that the model fits: published
-IDIM-LS relative error 7 %) gives e = 0.076, s = 0.068. The thresholds are set at
-twice the largest simulated healthy figure, rounded: RELATIVE_ERROR_MAX = 0.2,
-STRUCTURED_ERROR_MAX = 0.12; a model that misses a fifth of the force, or an
-eighth systematically, is not one whose coefficients name a worn part.
+with dwell and a multi-sine (16 recordings, 32 axes, seed 11; zero alarms), the
+largest figures were e = 0.145 and s = 0.142 (a plain PD on point-to-point moves,
+axis y, whose dwells the smooth-sign Coulomb model fits worst) and no estimate was
+inadmissible (least theta / std = +14.7). EMPS (real, a prismatic drive that the
+model fits: published IDIM-LS relative error 7 %) gives e = 0.076, s = 0.066. The
+thresholds sit above the largest healthy figure with a margin of 1.7 and 1.4:
+RELATIVE_ERROR_MAX = 0.25, STRUCTURED_ERROR_MAX = 0.2; a model that misses a quarter
+of the force, or a fifth systematically, is not one whose coefficients name a worn
+part. (The real serial arms, read as independent axes, reach e = 0.94 on KUKA A3
+and 0.88 on Schunk joint 6.)
 
 The advice for an axis that fails: configure the mechanism (``[model] mechanism``),
 add terms (``[model] parameters`` / ``terms``), or run ``torquewatch explain`` to
@@ -55,9 +57,9 @@ import numpy as np
 from ._types import FloatArray
 
 #: Largest relative force error of an axis whose model fits (see the module doc).
-RELATIVE_ERROR_MAX = 0.2
+RELATIVE_ERROR_MAX = 0.25
 #: Largest structured (systematic) relative force error e sqrt(rho) of a fitting model.
-STRUCTURED_ERROR_MAX = 0.12
+STRUCTURED_ERROR_MAX = 0.2
 #: An estimate this many standard deviations below zero is physically inadmissible.
 Z_ADMISSIBLE = 3.0
 
