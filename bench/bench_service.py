@@ -1,0 +1,458 @@
+"""Load benchmark of the health service (``torquewatch serve``), on 127.0.0.1 only.
+
+Prints measured figures only (no assertions). For each store (the SQLite default, and
+PostgreSQL in a throwaway cluster started by ``tests/_pg.py`` where one can be started):
+
+1. A fresh ``torquewatch serve`` on a free port of 127.0.0.1 with a temporary data
+   directory; an admin key from ``torquewatch keys create``; `--machines` machines
+   (default 20) registered with a 2-axis cartesian model (inertia, Coulomb and viscous
+   friction per axis, 1-s identification windows, 10-s baseline).
+2. `--clients` ingest clients (default 20, one machine each) post `--batches` batches
+   (default 30) of `--batch-size` samples (default 1000: t, q and f of axes x and y at
+   1 kHz; a sum of sinusoids through the cartesian model's force plus 0.5 N noise, the
+   recording of ``bench/bench_analyze.py``), while `--health-clients` clients (default
+   5) query ``GET /v1/machines/{id}/health`` of random machines, every fifth request
+   ``GET /v1/health`` (the fleet) instead, back to back. Every request body is encoded
+   before the clock starts, so the clients' cost is the HTTP exchange only.
+   Reported: samples ingested per second (accepted samples / wall time from the first
+   post to the last answer) and the p50 / p99 latency of the health requests made
+   while ingestion ran; repeated `--repeats` times (default 3) on fresh machines of the
+   same server, medians reported.
+3. ``analyze`` (:func:`api.analysis.analyze`, as ``torquewatch analyze`` runs it) on
+   the same samples: one Parquet recording per machine holding exactly the samples its
+   client posted, analysed by a pool of as many processes as usable cores (analyze
+   reads the recordings of one machine; the service's workers likewise share the
+   cores). Reported: samples per second and the service's rate as a ratio of it.
+
+Bounded: at most `--batches` batches per client, and every client stops at
+`--time-limit` seconds (default 120 s) even if the batches are not all posted; the
+servers and the PostgreSQL cluster are stopped at the end (also on error or Ctrl-C).
+
+Run: ``python bench/bench_service.py`` (``--repeats 1 --batches 10`` for a quick look;
+``--stores sqlite`` to skip PostgreSQL).
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures
+import contextlib
+import http.client
+import json
+import os
+import random
+import shutil
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+DT = 1e-3  # sample period [s]
+# per axis: inertia [kg], Coulomb [N], viscous [N s/m] (as bench/bench_analyze.py)
+THETA = {"x": (20.0, 8.0, 30.0), "y": (8.0, 4.0, 15.0)}
+#: Machine config of every benchmark machine (the tables of the analyze TOML).
+CONFIG: dict[str, object] = {
+    "model": {"mechanism": "cartesian", "axes": ["x", "y"], "axis_units": "m"},
+    "identification": {"window": 1.0},
+    "baseline": {"duration": 10.0},
+}
+HOST = "127.0.0.1"
+
+
+# -- the samples --------------------------------------------------------------------------
+def synthesize(n: int, *, seed: int) -> dict[str, np.ndarray]:
+    """`n` samples at 1 kHz of the 2-axis recording: columns t, q_x, f_x, q_y, f_y."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * DT
+    w = 2.0 * np.pi * np.array([0.23, 0.61, 1.17, 1.9])  # [rad/s]
+    phase = rng.uniform(0.0, 2.0 * np.pi, (2, w.size))
+    amp = 0.1 / w.size  # [m]
+    arg = t[:, None, None] * w + phase
+    q = np.sum(amp * np.sin(arg), -1)
+    dq = np.sum(amp * w * np.cos(arg), -1)
+    ddq = -np.sum(amp * w * w * np.sin(arg), -1)
+    cols = {"t": t}
+    for i, a in enumerate(("x", "y")):
+        m, fc, fv = THETA[a]
+        # f = m ddq + Fc tanh(dq / v_eps) + b dq + noise   [N]
+        f = m * ddq[:, i] + fc * np.tanh(dq[:, i] / 1e-3) + fv * dq[:, i]
+        cols[f"q_{a}"] = np.round(q[:, i] / 1e-6) * 1e-6  # 1 um encoder
+        cols[f"f_{a}"] = f + rng.normal(0.0, 0.5, n)
+    return cols
+
+
+def batch_bodies(cols: dict[str, np.ndarray], batch_size: int) -> list[bytes]:
+    """The JSON bodies of ``POST /v1/machines/{id}/samples``, one per batch, in order."""
+    out = []
+    for k0 in range(0, cols["t"].size, batch_size):
+        sl = slice(k0, k0 + batch_size)
+        doc = {
+            "t": cols["t"][sl].tolist(),
+            "axes": {a: {"q": cols[f"q_{a}"][sl].tolist(), "f": cols[f"f_{a}"][sl].tolist()}
+                     for a in ("x", "y")},
+        }
+        out.append(json.dumps(doc).encode())
+    return out
+
+
+def write_recording(cols: dict[str, np.ndarray], path: Path) -> Path:
+    """The samples as a Parquet recording (the recording format of ``analyze``)."""
+    from plant.recording import Samples
+    from plant.recording import write_recording as write
+
+    q = np.column_stack([cols["q_x"], cols["q_y"]])
+    f = np.column_stack([cols["f_x"], cols["f_y"]])
+    write(Samples(t=cols["t"].copy(), q=q, f=f, axis_names=("x", "y")), path)
+    return path
+
+
+# -- the server ---------------------------------------------------------------------------
+def free_port() -> int:
+    """A TCP port of 127.0.0.1 that is free now."""
+    with socket.socket() as s:
+        s.bind((HOST, 0))
+        return int(s.getsockname()[1])
+
+
+def _torquewatch(*args: str) -> list[str]:
+    exe = shutil.which("torquewatch")
+    return [exe, *args] if exe else [sys.executable, "-m", "api", *args]
+
+
+def create_key(store_args: Sequence[str], role: str = "admin") -> str:
+    """A new API key from ``torquewatch keys create`` (its stdout is the key alone)."""
+    res = subprocess.run(_torquewatch("keys", "create", "--role", role, "--name",
+                                      f"bench-{role}-{time.monotonic_ns()}", *store_args),
+                         check=True, capture_output=True, text=True, timeout=60)
+    return res.stdout.strip()
+
+
+@contextlib.contextmanager
+def serve(store_args: Sequence[str], log: Path, workers: int) -> Iterator[str]:
+    """A running ``torquewatch serve`` on 127.0.0.1; yields its base URL, stops it after."""
+    port = free_port()
+    with log.open("w") as fh:
+        proc = subprocess.Popen(_torquewatch("serve", "--host", HOST, "--port", str(port),
+                                             "--workers", str(workers), *store_args),
+                                stdout=fh, stderr=subprocess.STDOUT)
+    try:
+        deadline = time.monotonic() + 60.0
+        while True:
+            if proc.poll() is not None:
+                msg = f"torquewatch serve exited with {proc.returncode}:\n{log.read_text()}"
+                raise RuntimeError(msg)
+            try:
+                status, _ = request(HOST, port, "GET", "/healthz")
+                if status == 200:
+                    break
+            except OSError:
+                pass
+            if time.monotonic() > deadline:
+                msg = f"torquewatch serve did not answer within 60 s:\n{log.read_text()}"
+                raise RuntimeError(msg)
+            time.sleep(0.1)
+        yield f"{HOST}:{port}"
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=20)
+
+
+def request(host: str, port: int, method: str, path: str, body: bytes | None = None,
+            key: str | None = None) -> tuple[int, bytes]:
+    """One HTTP request on a fresh connection: (status, body)."""
+    conn = http.client.HTTPConnection(host, port, timeout=60)
+    try:
+        conn.request(method, path, body=body, headers=_headers(key, body))
+        res = conn.getresponse()
+        return res.status, res.read()
+    finally:
+        conn.close()
+
+
+def _headers(key: str | None, body: bytes | None) -> dict[str, str]:
+    h = {"Accept": "application/json"}
+    if key:
+        h["Authorization"] = f"Bearer {key}"
+    if body is not None:
+        h["Content-Type"] = "application/json"
+    return h
+
+
+# -- the load -----------------------------------------------------------------------------
+def register(base: str, key: str, ids: Sequence[str]) -> None:
+    """Register the machines `ids` with :data:`CONFIG` (admin key)."""
+    host, port = base.split(":")
+    for mid in ids:
+        body = json.dumps({"id": mid, "config": CONFIG}).encode()
+        status, text = request(host, int(port), "POST", "/v1/machines", body, key)
+        if status != 201:
+            msg = f"POST /v1/machines {mid}: HTTP {status}: {text[:500]!r}"
+            raise RuntimeError(msg)
+
+
+def run_load(base: str, key: str, ids: Sequence[str], bodies: Sequence[bytes], *,
+             batch_size: int, health_clients: int, time_limit: float,
+             seed: int) -> dict[str, object]:
+    """One round: a client per machine posts `bodies` in order while others read health."""
+    host, port_text = base.split(":")
+    port = int(port_text)
+    stop_health = threading.Event()
+    start = threading.Barrier(len(ids) + health_clients + 1)
+    accepted = [0] * len(ids)
+    t_done = [0.0] * len(ids)
+    errors: list[str] = []
+    lat_machine: list[float] = []
+    lat_fleet: list[float] = []
+    lock = threading.Lock()
+    t_start = [0.0]
+
+    def ingest(i: int) -> None:
+        path = f"/v1/machines/{ids[i]}/samples"
+        conn = http.client.HTTPConnection(host, port, timeout=120)
+        hdrs = _headers(key, b"")
+        start.wait()
+        try:
+            for body in bodies:
+                if time.perf_counter() - t_start[0] > time_limit:
+                    break
+                conn.request("POST", path, body=body, headers=hdrs)
+                res = conn.getresponse()
+                text = res.read()
+                if res.status != 200:
+                    with lock:
+                        errors.append(f"{path}: HTTP {res.status}: {text[:300]!r}")
+                    break
+                accepted[i] += int(json.loads(text)["accepted"])
+        finally:
+            t_done[i] = time.perf_counter()
+            conn.close()
+
+    def health(j: int) -> None:
+        rng = random.Random(seed + j)
+        conn = http.client.HTTPConnection(host, port, timeout=60)
+        hdrs = _headers(key, None)
+        start.wait()
+        k = 0
+        try:
+            while not stop_health.is_set():
+                fleet = k % 5 == 4
+                path = "/v1/health" if fleet else f"/v1/machines/{rng.choice(ids)}/health"
+                t0 = time.perf_counter()
+                conn.request("GET", path, headers=hdrs)
+                res = conn.getresponse()
+                res.read()
+                dt = time.perf_counter() - t0
+                if res.status != 200:
+                    with lock:
+                        errors.append(f"{path}: HTTP {res.status}")
+                    break
+                (lat_fleet if fleet else lat_machine).append(dt)
+                k += 1
+        finally:
+            conn.close()
+
+    threads = [threading.Thread(target=ingest, args=(i,)) for i in range(len(ids))]
+    threads += [threading.Thread(target=health, args=(j,)) for j in range(health_clients)]
+    for th in threads:
+        th.start()
+    t_start[0] = time.perf_counter()
+    start.wait()
+    for th in threads[: len(ids)]:
+        th.join()
+    stop_health.set()
+    for th in threads[len(ids):]:
+        th.join()
+    wall = max(t_done) - t_start[0]
+    n = sum(accepted)
+    return {
+        "samples": n,
+        "wall": wall,
+        "rate": n / wall,
+        "batches": n // batch_size,
+        "health_p50": _quantile(lat_machine, 0.50),
+        "health_p99": _quantile(lat_machine, 0.99),
+        "health_n": len(lat_machine),
+        "fleet_p50": _quantile(lat_fleet, 0.50),
+        "fleet_p99": _quantile(lat_fleet, 0.99),
+        "fleet_n": len(lat_fleet),
+        "errors": errors,
+    }
+
+
+def _quantile(xs: Sequence[float], p: float) -> float:
+    if not xs:
+        return float("nan")
+    return float(np.quantile(np.asarray(xs), p))
+
+
+def bench_store(name: str, store_args: Sequence[str], bodies: Sequence[bytes],
+                args: argparse.Namespace, tmp: Path) -> list[dict[str, object]]:
+    """Every round of one store on one server."""
+    rounds = []
+    key = create_key(store_args)
+    with serve(store_args, tmp / f"serve-{name}.log", args.workers) as base:
+        for r in range(args.repeats):
+            ids = [f"bench-{r}-{i:02d}" for i in range(args.machines)]
+            register(base, key, ids)
+            res = run_load(base, key, ids, bodies[: args.batches],
+                           batch_size=args.batch_size, health_clients=args.health_clients,
+                           time_limit=args.time_limit, seed=r)
+            rounds.append(res)
+            print(f"  {name} round {r + 1}: {res['samples']:,} samples in {res['wall']:.2f} s"
+                  f" = {res['rate']:,.0f} samples/s; machine health p50 "
+                  f"{res['health_p50'] * 1e3:.1f} ms, p99 {res['health_p99'] * 1e3:.1f} ms "
+                  f"(n = {res['health_n']}); fleet health p50 {res['fleet_p50'] * 1e3:.1f} ms,"
+                  f" p99 {res['fleet_p99'] * 1e3:.1f} ms (n = {res['fleet_n']})", flush=True)
+            for e in res["errors"][:5]:
+                print(f"    error: {e}", flush=True)
+    return rounds
+
+
+# -- analyze on the same samples ----------------------------------------------------------
+def _analyze_one(path: str) -> float:
+    from api.analysis import analyze
+    from api.machine_config import machine_config_from_mapping
+
+    config = machine_config_from_mapping(CONFIG)
+    t0 = time.perf_counter()
+    analyze([path], machine_config=config, workers=1, out_dir=None, plots=False)
+    return time.perf_counter() - t0
+
+
+def bench_analyze(cols: dict[str, np.ndarray], n_machines: int, tmp: Path,
+                  repeats: int) -> list[float]:
+    """Wall times of analyze over one recording per machine, on a pool of the cores."""
+    paths = [str(write_recording(cols, tmp / f"machine-{i:02d}.parquet"))
+             for i in range(n_machines)]
+    walls = []
+    with concurrent.futures.ProcessPoolExecutor(max_workers=_cores()) as pool:
+        list(pool.map(_analyze_one, paths[: _cores()]))  # imports and warm-up
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            list(pool.map(_analyze_one, paths))
+            walls.append(time.perf_counter() - t0)
+    return walls
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not on Linux
+        return os.cpu_count() or 1
+
+
+def postgres(fsync: bool) -> str | None:
+    """The URL of a fresh database on the throwaway cluster of tests/_pg.py, or None.
+
+    That cluster runs with ``fsync=off`` (for fast tests); with `fsync` it is restarted
+    with ``fsync=on``, as durable as the SQLite store (WAL, ``synchronous=FULL``). The
+    cluster is stopped at exit (tests/_pg.py registers it).
+    """
+    sys.path.insert(0, str(ROOT / "tests"))
+    try:
+        import _pg  # tests/_pg.py, by the service tests
+    finally:
+        sys.path.pop(0)
+    url, reason = _pg.postgres_url()
+    if url is None:
+        print(f"  PostgreSQL skipped: {reason}")
+        return None
+    if fsync:
+        import psycopg
+
+        with psycopg.connect(url, autocommit=True) as conn:
+            data = conn.execute("SHOW data_directory").fetchone()[0]
+        root = os.path.dirname(data)
+        port = url.rsplit(":", 1)[1].split("/")[0]
+        prefix = ["runuser", "-u", "postgres", "--"] if os.geteuid() == 0 else []
+        subprocess.run([*prefix, f"{_pg._bin_dir()}/pg_ctl", "-D", data, "-w", "-t", "60",
+                        "-m", "fast", "-l", os.path.join(root, "log"), "-o",
+                        f"-h 127.0.0.1 -p {port} -k {root} -c fsync=on", "restart"],
+                       check=True, capture_output=True, timeout=120)
+        with psycopg.connect(url, autocommit=True) as conn:
+            assert conn.execute("SHOW fsync").fetchone()[0] == "on"
+    return _pg.fresh_database(url, "bench_service")
+
+
+def _median(rounds: list[dict[str, object]], key: str) -> float:
+    return statistics.median(float(r[key]) for r in rounds)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--machines", type=int, default=20, help="machines = ingest clients")
+    parser.add_argument("--health-clients", type=int, default=5)
+    parser.add_argument("--batches", type=int, default=30, help="batches per ingest client")
+    parser.add_argument("--batch-size", type=int, default=1000, help="samples per batch")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--time-limit", type=float, default=120.0,
+                        help="each round stops posting after this [s]")
+    parser.add_argument("--stores", default="sqlite,postgresql",
+                        help="comma-separated: sqlite, postgresql")
+    parser.add_argument("--workers", type=int, default=_cores(),
+                        help="worker processes of torquewatch serve (default: usable cores)")
+    parser.add_argument("--pg-fsync", choices=("on", "off"), default="on",
+                        help="PostgreSQL fsync (on: durable like the SQLite default)")
+    args = parser.parse_args(argv)
+    if not 1 <= args.machines <= 200 or not 0 <= args.health_clients <= 50:
+        parser.error("--machines must be in 1..200 and --health-clients in 0..50")
+    if not 1 <= args.batches <= 1000 or not 1 <= args.batch_size <= 100_000:
+        parser.error("--batches must be in 1..1000 and --batch-size in 1..100000")
+
+    n = args.batches * args.batch_size
+    cols = synthesize(n, seed=2024)
+    bodies = batch_bodies(cols, args.batch_size)
+    print(f"{args.machines} ingest clients x {args.batches} batches of {args.batch_size} "
+          f"samples (2 axes, {len(bodies[0]) / 1e3:.0f} kB of JSON each), "
+          f"{args.health_clients} health clients; torquewatch serve --workers {args.workers}; "
+          f"{_cores()} usable cores", flush=True)
+    summary: dict[str, list[dict[str, object]]] = {}
+    with tempfile.TemporaryDirectory(prefix="bench_service_") as tmp_text:
+        tmp = Path(tmp_text)
+        stores = [s.strip() for s in args.stores.split(",") if s.strip()]
+        for store in stores:
+            if store == "sqlite":
+                data = tmp / "data-sqlite"
+                summary["sqlite"] = bench_store("sqlite", ["--data", str(data)], bodies,
+                                                args, tmp)
+            elif store == "postgresql":
+                url = postgres(fsync=args.pg_fsync == "on")
+                if url is not None:
+                    summary["postgresql"] = bench_store("postgresql", ["--database", url],
+                                                        bodies, args, tmp)
+            else:
+                parser.error(f"--stores: unknown store {store!r} (sqlite, postgresql)")
+        walls = bench_analyze(cols, args.machines, tmp, args.repeats)
+    analyze_rate = args.machines * n / statistics.median(walls)
+    print(f"  analyze on the same samples ({args.machines} recordings of {n:,} samples, "
+          f"{_cores()} processes; median of {len(walls)}): {statistics.median(walls):.2f} s ="
+          f" {analyze_rate:,.0f} samples/s")
+    print()
+    print("store       samples/s (median)   machine health p50 / p99   fleet p50 / p99"
+          "   service / analyze")
+    for store, rounds in summary.items():
+        rate = _median(rounds, "rate")
+        print(f"{store:<11} {rate:>18,.0f}   {_median(rounds, 'health_p50') * 1e3:>8.1f} / "
+              f"{_median(rounds, 'health_p99') * 1e3:.1f} ms   "
+              f"{_median(rounds, 'fleet_p50') * 1e3:>6.1f} / "
+              f"{_median(rounds, 'fleet_p99') * 1e3:.1f} ms   {rate / analyze_rate:>10.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
