@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from types import MappingProxyType
 
 import numpy as np
@@ -29,7 +29,7 @@ from ._types import FloatArray
 from .channels import Channel, channel_sources, monitored_channels
 from .classify import separability
 from .cusum import CusumDesign, design_cusum
-from .reference import Reference, fit_reference
+from .reference import MIN_SAMPLES, Reference, fit_reference
 from .settings import MonitorSettings
 from .trend import TrendNoise, estimate_trend_noise
 
@@ -106,6 +106,10 @@ class Baseline:
         Nominal period T_s of the monitored samples [s].
     uncalibrated : mapping of str to str
         Channel key -> why it could not be calibrated.
+    needed : mapping of str to float
+        Uncalibrated channel key -> seconds of excited baseline it lacked [s]: the
+        missing samples of :data:`monitor.reference.MIN_SAMPLES` times the sample
+        period (absent when more samples would not help, e.g. a constant series).
 
     Examples
     --------
@@ -127,10 +131,13 @@ class Baseline:
     channels: tuple[ChannelBaseline, ...]
     sample_period: float
     uncalibrated: Mapping[str, str]
+    needed: Mapping[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "channels", tuple(self.channels))
         object.__setattr__(self, "uncalibrated", MappingProxyType(dict(self.uncalibrated)))
+        object.__setattr__(self, "needed", MappingProxyType(
+            {str(k): float(x) for k, x in dict(self.needed).items()}))
 
     @property
     def keys(self) -> tuple[str, ...]:
@@ -168,6 +175,7 @@ class Baseline:
             "channels": [c.to_dict() for c in self.channels],
             "sample_period": self.sample_period,
             "uncalibrated": dict(self.uncalibrated),
+            "needed": dict(self.needed),
         }
 
     @classmethod
@@ -177,6 +185,7 @@ class Baseline:
             channels=tuple(ChannelBaseline.from_dict(c) for c in d["channels"]),
             sample_period=float(d["sample_period"]),
             uncalibrated=dict(d["uncalibrated"]),
+            needed=dict(d.get("needed", {})),
         )
 
 
@@ -298,6 +307,7 @@ def _fit_from_bins(
     period = _nominal_period(runs)
     fitted: list[tuple[Channel, Reference, TrendNoise, float | None, int, float, float, float]] = []
     uncalibrated: dict[str, str] = {}
+    needed: dict[str, float] = {}
     for c, ch in enumerate(channels):
         segs: list[FloatArray] = []
         wsegs: list[FloatArray] = []
@@ -319,6 +329,8 @@ def _fit_from_bins(
             exc.append(r.excitation[idx, c])  # mean over finite samples of valid bins
             times.append(r.t[idx])
         n = int(sum(s.size for s in segs))
+        if n < MIN_SAMPLES:
+            needed[ch.key] = (MIN_SAMPLES - n) * period
         if n == 0:
             uncalibrated[ch.key] = "no sufficiently excited baseline sample"
             continue
@@ -334,6 +346,7 @@ def _fit_from_bins(
         except ValueError as exc_:
             uncalibrated[ch.key] = str(exc_)
             continue
+        needed.pop(ch.key, None)
         noise = estimate_trend_noise(segs, period)
         tt = np.concatenate(times)
         fitted.append((ch, ref, noise, var_ref, n, float(tt.min()), float(tt.max()),
@@ -352,7 +365,44 @@ def _fit_from_bins(
         out.append(ChannelBaseline(key=ch.key, reference=ref, trend_noise=noise, design=design,
                                    variance_ref=var_ref, n_samples=n, t_start=t0, t_end=t1,
                                    mean_excitation=e))
-    return Baseline(channels=tuple(out), sample_period=period, uncalibrated=uncalibrated)
+    return Baseline(channels=tuple(out), sample_period=period, uncalibrated=uncalibrated,
+                    needed=needed)
+
+
+def warmup_needed(t: FloatArray, valid: FloatArray, settings: MonitorSettings
+                  ) -> tuple[FloatArray, float]:
+    """Seconds of excited recording an automatic baseline still needs, per channel.
+
+    While the first ``settings.baseline_duration`` seconds are collected (bins at
+    times `t`, shape (n_bins,), validity `valid` (n_bins, n_channels)), a channel
+    needs the rest of the duration and, of excited samples, the missing ones of
+    :data:`monitor.reference.MIN_SAMPLES` times the sample period (the settings' bin
+    width, else the median spacing so far): max of the two [s]. Returns the needs
+    (n_channels,) and the elapsed baseline time [s].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> s = MonitorSettings(sample_period=0.5, baseline_duration=20.0)
+    >>> t = np.arange(0.0, 6.0, 0.5)                      # 12 bins, 5.5 s
+    >>> valid = np.ones((12, 1), dtype=bool)
+    >>> need, elapsed = warmup_needed(t, valid, s)
+    >>> float(need[0]), float(elapsed)
+    (14.5, 5.5)
+    """
+    n_ch = valid.shape[1] if valid.ndim == 2 else 0
+    elapsed = float(t[-1] - t[0]) if t.size else 0.0
+    left = max(0.0, settings.baseline_duration - elapsed)
+    period = settings.sample_period
+    if period is None and t.size >= 2:
+        d = np.diff(t)
+        d = d[d > 0]
+        period = float(np.median(d)) if d.size else None
+    counts = valid.sum(axis=0) if t.size else np.zeros(n_ch)
+    short = np.maximum(0, MIN_SAMPLES - counts)
+    if period is None:
+        return np.full(n_ch, left), elapsed
+    return np.maximum(left, short * period), elapsed
 
 
 def _is_multi(t: object) -> bool:

@@ -1,10 +1,23 @@
 """Health summary per axis, for the REST service and ``analyze --json``.
 
-Axis status, by priority: ``break`` if an active alarm of the axis is a break,
-``wear`` if one is wear, ``insufficient_excitation`` if a monitored parameter of the
-axis could not be tested on its latest sample (or has no baseline), else
-``healthy``. ``ready`` is False while a parameter's baseline is still being
-collected.
+Axis ``status``, by priority:
+
+* ``break`` / ``wear``: an active alarm of that kind on the axis (break wins);
+* ``not_enough_baseline``: a monitored parameter of the axis is not calibrated (the
+  automatic baseline is still being collected, or it held too few excited samples);
+  ``baseline_needed`` says how many seconds of excited recording it still needs and
+  ``reason`` why, in plain words;
+* ``not_excited``: a monitored parameter has not been excited for longer than
+  ``stale_after`` since its latest trusted estimate; ``not_excited`` lists the
+  unexcited parameters with the time their stretch began;
+* else ``healthy``.
+
+Health reflects the latest *trusted* estimate (excited and calibrated): ``t_trusted``
+is the oldest of the parameters' latest trusted times, ``stale`` is True when that is
+more than ``stale_after`` seconds before the monitor's latest sample ``t``. A shorter
+unexcited stretch (a stop, the end of a file) keeps the last trusted status; the
+axis dict lists the unexcited parameters meanwhile. ``model_mismatch`` and
+``not_modelled`` are set by the analysis and the service, never by the monitor.
 """
 
 from __future__ import annotations
@@ -18,18 +31,21 @@ from .classify import FaultKind
 
 
 class HealthStatus(StrEnum):
-    """Summary status of an axis.
+    """Summary status of an axis (and of one parameter).
 
     Examples
     --------
-    >>> str(HealthStatus.INSUFFICIENT_EXCITATION)
-    'insufficient_excitation'
+    >>> str(HealthStatus.NOT_ENOUGH_BASELINE), str(HealthStatus.NOT_EXCITED)
+    ('not_enough_baseline', 'not_excited')
     """
 
     HEALTHY = "healthy"
     BREAK = "break"
     WEAR = "wear"
-    INSUFFICIENT_EXCITATION = "insufficient_excitation"
+    NOT_ENOUGH_BASELINE = "not_enough_baseline"
+    NOT_EXCITED = "not_excited"
+    MODEL_MISMATCH = "model_mismatch"
+    NOT_MODELLED = "not_modelled"
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -40,7 +56,8 @@ class ParameterHealth:
     ----------
     parameter : str
     kind : FaultKind
-        none, break / wear (an active alarm), or insufficient_excitation.
+        none, break / wear (an active alarm names this parameter), or
+        insufficient_excitation (its latest sample is not excited, or no baseline).
     ready : bool
         Baseline known and detector running.
     value : float or None
@@ -52,7 +69,18 @@ class ParameterHealth:
     baseline : float or None
         Reference mean.
     alarm_id : str or None
-        The active alarm of this parameter, if any (the latest).
+        The latest active alarm this parameter is part of (named or side effect).
+    t_trusted : float or None
+        Time of its latest trusted (excited, calibrated) sample [s].
+    not_excited_since : float or None
+        Start of the current unexcited stretch [s]; None if the latest is excited.
+    stale_after : float or None
+        Its staleness age [s] (:mod:`monitor.settings`); None before calibration.
+    baseline_needed : float or None
+        Seconds of excited recording its calibration still needs [s] (None: ready,
+        or more data would not help; see `reason`).
+    reason : str or None
+        Why it is not calibrated.
     """
 
     parameter: str
@@ -65,36 +93,108 @@ class ParameterHealth:
     excitation: float | None
     baseline: float | None
     alarm_id: str | None
+    t_trusted: float | None = None
+    not_excited_since: float | None = None
+    stale_after: float | None = None
+    baseline_needed: float | None = None
+    reason: str | None = None
 
-    def to_dict(self) -> dict[str, object]:
-        """JSON-ready dict."""
+    def age(self, t: float | None) -> float | None:
+        """Seconds since the latest trusted sample (or since the unexcited stretch
+        began, if none) at time t; None if unknown."""
+        ref = self.t_trusted if self.t_trusted is not None else self.not_excited_since
+        return None if t is None or ref is None else t - ref
+
+    def status(self, t: float | None) -> HealthStatus:
+        """This parameter's status at time t (the axis rule, module docstring)."""
+        if self.kind is FaultKind.BREAK:
+            return HealthStatus.BREAK
+        if self.kind is FaultKind.WEAR:
+            return HealthStatus.WEAR
+        if not self.ready:
+            return HealthStatus.NOT_ENOUGH_BASELINE
+        if self.not_excited_since is not None and self._stale(t):
+            return HealthStatus.NOT_EXCITED
+        return HealthStatus.HEALTHY
+
+    def _stale(self, t: float | None) -> bool:
+        age = self.age(t)
+        return bool(self.ready and age is not None and self.stale_after is not None
+                    and age > self.stale_after)
+
+    def to_dict(self, t: float | None = None) -> dict[str, object]:
+        """JSON-ready dict (``status`` and ``stale`` at time t)."""
         return {
             "parameter": self.parameter,
+            "status": str(self.status(t)),
             "kind": str(self.kind),
             "ready": self.ready,
             **{k: _clean(getattr(self, k)) for k in ("value", "level", "slope", "slope_std",
                                                      "excitation", "baseline")},
             "alarm_id": self.alarm_id,
+            "t_trusted": _clean(self.t_trusted),
+            "stale": self._stale(t),
+            "stale_after": _clean(self.stale_after),
+            "not_excited_since": _clean(self.not_excited_since),
+            "baseline_needed": _clean(self.baseline_needed),
+            "reason": self.reason,
         }
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class AxisHealth:
-    """Status of one axis and of its monitored parameters."""
+    """Status of one axis and of its monitored parameters (module docstring).
+
+    Attributes
+    ----------
+    axis : str
+    status : HealthStatus
+    ready : bool
+        Every parameter calibrated.
+    parameters : tuple of ParameterHealth
+    open_alarms : tuple of str
+        Ids of the active alarms of the axis.
+    t_trusted : float or None
+        Oldest of the calibrated parameters' latest trusted times [s].
+    stale : bool
+        A calibrated parameter's latest trusted estimate is older than stale_after.
+    stale_after : float or None
+        Largest of the parameters' [s].
+    not_excited : dict of str to float
+        Unexcited parameters -> start of their stretch [s].
+    baseline_needed : float or None
+        Largest of the parameters' [s].
+    reason : str or None
+        Plain words for not_enough_baseline and not_excited.
+    """
 
     axis: str
     status: HealthStatus
     ready: bool
     parameters: tuple[ParameterHealth, ...]
     open_alarms: tuple[str, ...]
+    t_trusted: float | None = None
+    stale: bool = False
+    stale_after: float | None = None
+    not_excited: dict[str, float] | None = None
+    baseline_needed: float | None = None
+    reason: str | None = None
+    t: float | None = None
 
     def to_dict(self) -> dict[str, object]:
-        """JSON-ready dict with key ``status``."""
+        """JSON-ready dict: status, ready, open_alarms, t_trusted, stale, stale_after,
+        not_excited, baseline_needed, reason, parameters."""
         return {
             "status": str(self.status),
             "ready": self.ready,
             "open_alarms": list(self.open_alarms),
-            "parameters": {p.parameter: p.to_dict() for p in self.parameters},
+            "t_trusted": _clean(self.t_trusted),
+            "stale": self.stale,
+            "stale_after": _clean(self.stale_after),
+            "not_excited": dict(self.not_excited or {}),
+            "baseline_needed": _clean(self.baseline_needed),
+            "reason": self.reason,
+            "parameters": {p.parameter: p.to_dict(self.t) for p in self.parameters},
         }
 
 
@@ -108,11 +208,12 @@ class Health:
     >>> a = _example_alarm()
     >>> p = ParameterHealth(parameter="coulomb", kind=FaultKind.BREAK, ready=True,
     ...                     value=6.0, level=5.9, slope=0.0, slope_std=0.01,
-    ...                     excitation=0.9, baseline=5.0, alarm_id=a.id)
-    >>> h = Health(t=10.0, axes=(axis_health("x", (p,), (a,)),), alarms=(a,))
+    ...                     excitation=0.9, baseline=5.0, alarm_id=a.id, t_trusted=10.0,
+    ...                     stale_after=2.0)
+    >>> h = Health(t=10.0, axes=(axis_health("x", (p,), (a,), t=10.0),), alarms=(a,))
     >>> d = h.to_dict()
-    >>> d["health"]["x"]["status"], d["alarms"][0]["kind"]
-    ('break', 'break')
+    >>> d["health"]["x"]["status"], d["health"]["x"]["stale"], d["alarms"][0]["kind"]
+    ('break', False, 'break')
     """
 
     t: float | None
@@ -142,33 +243,65 @@ class Health:
 
 
 def axis_health(
-    axis: str, parameters: tuple[ParameterHealth, ...], alarms: tuple[Alarm, ...]
+    axis: str, parameters: tuple[ParameterHealth, ...], alarms: tuple[Alarm, ...],
+    *, t: float | None = None,
 ) -> AxisHealth:
-    """Summarize an axis from its parameters and the alarms (module docstring rule).
+    """Summarize an axis at time t from its parameters and the alarms (module docstring).
 
     Examples
     --------
     >>> p = ParameterHealth(parameter="viscous", kind=FaultKind.INSUFFICIENT_EXCITATION,
     ...                     ready=True, value=None, level=None, slope=None, slope_std=None,
-    ...                     excitation=0.01, baseline=15.0, alarm_id=None)
-    >>> str(axis_health("y", (p,), ()).status)
-    'insufficient_excitation'
+    ...                     excitation=0.01, baseline=15.0, alarm_id=None, t_trusted=50.0,
+    ...                     not_excited_since=51.0, stale_after=4.0)
+    >>> h = axis_health("y", (p,), (), t=53.0)         # unexcited for 3 s: kept
+    >>> str(h.status), h.stale, h.not_excited
+    ('healthy', False, {'viscous': 51.0})
+    >>> h = axis_health("y", (p,), (), t=60.0)         # 10 s > 4 s
+    >>> str(h.status), h.stale, h.t_trusted
+    ('not_excited', True, 50.0)
     """
     active = [a for a in alarms if a.axis == axis and a.active]
+    statuses = [p.status(t) for p in parameters]
+    not_excited = {p.parameter: float(p.not_excited_since) for p in parameters
+                   if p.ready and p.not_excited_since is not None}
+    reason = None
     if any(a.kind is FaultKind.BREAK for a in active):
         status = HealthStatus.BREAK
     elif active:
         status = HealthStatus.WEAR
-    elif any(p.kind is FaultKind.INSUFFICIENT_EXCITATION for p in parameters):
-        status = HealthStatus.INSUFFICIENT_EXCITATION
+    elif HealthStatus.NOT_ENOUGH_BASELINE in statuses:
+        status = HealthStatus.NOT_ENOUGH_BASELINE
+    elif HealthStatus.NOT_EXCITED in statuses:
+        status = HealthStatus.NOT_EXCITED
     else:
         status = HealthStatus.HEALTHY
+    unready = [p for p in parameters if not p.ready]
+    if unready:
+        reason = "baseline not calibrated: " + "; ".join(
+            f"{p.parameter}: {p.reason or 'being collected'}" for p in unready)
+    elif status is HealthStatus.NOT_EXCITED:
+        reason = "not excited: " + ", ".join(
+            f"{p.parameter} since t = {p.not_excited_since:.6g} s"
+            for p, st in zip(parameters, statuses, strict=True)
+            if st is HealthStatus.NOT_EXCITED)
+    ready = [p for p in parameters if p.ready]
+    trusted = [p.t_trusted for p in ready]
+    after = [p.stale_after for p in ready if p.stale_after is not None]
+    needed = [p.baseline_needed for p in unready if p.baseline_needed is not None]
     return AxisHealth(
         axis=axis,
         status=status,
-        ready=all(p.ready for p in parameters),
+        ready=not unready,
         parameters=parameters,
         open_alarms=tuple(a.id for a in active),
+        t_trusted=min(trusted) if trusted and None not in trusted else None,
+        stale=any(p._stale(t) for p in ready),
+        stale_after=max(after) if after else None,
+        not_excited=not_excited,
+        baseline_needed=max(needed) if needed else None,
+        reason=reason,
+        t=t,
     )
 
 

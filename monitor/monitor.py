@@ -37,22 +37,33 @@ import numpy as np
 
 from . import _validate as v
 from ._aggregate import bin_index, close_bin
-from ._book import AlarmBook, Window
+from ._book import AlarmBook, Window, correlation_time
 from ._types import FloatArray
 from .alarm import Alarm
-from .baseline import Baseline, ChannelBaseline, _Bins, _fit_from_bins, warn_nonfinite
+from .baseline import (
+    Baseline,
+    ChannelBaseline,
+    _Bins,
+    _fit_from_bins,
+    warmup_needed,
+    warn_nonfinite,
+)
 from .channels import Channel, channel_sources, monitored_channels
 from .classify import FaultKind
-from .cusum import Cusum, CusumState
+from .cusum import Cusum, CusumState, siegmund_arl
 from .determination import CauseTable
 from .health import Health, ParameterHealth, axis_health
+from .reference import MIN_SAMPLES
 from .settings import MonitorSettings
 from .trend import LocalTrend, TrendState
 
 #: Identifies a saved monitor state.
 STATE_FORMAT = "torquewatch.monitor.state"
 #: Version of the saved-state layout this code reads and writes.
-STATE_VERSION = 1
+STATE_VERSION = 2
+#: Older saved-state versions this code still reads (1: one alarm per record, no
+#: unexcited-stretch times).
+READABLE_VERSIONS = (1, 2)
 
 
 @dataclass(frozen=True, slots=True)
@@ -139,6 +150,7 @@ class _Run:
         self.value = math.nan
         self.excitation = math.nan
         self.gated = False
+        self.gated_since: float | None = None
         self.cusum_state: CusumState | None = None
         self.trend_state: TrendState | None = None
 
@@ -173,6 +185,7 @@ class _Run:
             "value": _enc(self.value),
             "excitation": _enc(self.excitation),
             "gated": self.gated,
+            "gated_since": self.gated_since,
             "cusum_state": None if self.cusum_state is None else asdict(self.cusum_state),
             "trend_state": None if self.trend_state is None else asdict(self.trend_state),
         }
@@ -195,6 +208,8 @@ class _Run:
         run.value = _dec(d["value"])
         run.excitation = _dec(d["excitation"])
         run.gated = bool(d["gated"])
+        since = d.get("gated_since")
+        run.gated_since = None if since is None else float(since)
         cs = d["cusum_state"]
         run.cusum_state = None if cs is None else CusumState(**{
             **cs, "z": _dec(cs["z"])})
@@ -507,6 +522,11 @@ class Monitor:
 
     def _process(self, label: int, t: float, value: FloatArray, valid: FloatArray,
                  exc: FloatArray, var: FloatArray | None, changed: list[Alarm]) -> None:
+        for i, run in enumerate(self._runs):
+            if valid[i]:
+                run.gated_since = None
+            elif run.gated_since is None:
+                run.gated_since = t
         if self._baseline is None:
             self._warm.append((label, t, value, valid, exc, var))
             if t - self._warm[0][1] >= self.settings.baseline_duration:
@@ -609,11 +629,25 @@ class Monitor:
                          run.cusum_state, run.trend_state, alarm_id)
 
     def _parameter_health(self) -> list[ParameterHealth]:
+        if self._baseline is None:
+            rows = self._warm
+            need, elapsed = warmup_needed(
+                np.array([r[1] for r in rows], dtype=np.float64),
+                np.array([r[3] for r in rows], dtype=bool).reshape(len(rows),
+                                                                   len(self.channels)),
+                self.settings)
         out = []
         for i, ch in enumerate(self.channels):
             d = self._diagnosis(i)
             cb = self._cbs[i]
-            ts = self._runs[i].trend_state
+            run = self._runs[i]
+            ts = run.trend_state
+            if self._baseline is None:
+                n_ok = sum(1 for r in self._warm if r[3][i])
+                calib = {"baseline_needed": float(need[i]),
+                         "reason": warmup_reason(elapsed, n_ok, self.settings)}
+            else:
+                calib = uncalibrated_reason(self._baseline, ch.key) if cb is None else {}
             out.append(ParameterHealth(
                 parameter=ch.parameter, kind=d.kind, ready=d.ready,
                 value=None if not math.isfinite(d.value) else d.value,
@@ -623,6 +657,10 @@ class Monitor:
                 excitation=None if not math.isfinite(d.excitation) else d.excitation,
                 baseline=None if cb is None else cb.reference.mean,
                 alarm_id=d.alarm_id,
+                t_trusted=run.last_t if cb is not None else None,
+                not_excited_since=run.gated_since,
+                stale_after=None if cb is None else stale_after_for(cb, self.settings),
+                **calib,
             ))
         return out
 
@@ -673,9 +711,9 @@ class Monitor:
         if not isinstance(d, Mapping) or d.get("format") != STATE_FORMAT:
             msg = f"state must be a torquewatch monitor state (format {STATE_FORMAT!r})"
             raise ValueError(msg)
-        if d.get("version") != STATE_VERSION:
+        if d.get("version") not in READABLE_VERSIONS:
             msg = (f"monitor state format version {d.get('version')!r} is not supported; "
-                   f"this torquewatch reads version {STATE_VERSION}")
+                   f"this torquewatch reads versions {list(READABLE_VERSIONS)}")
             raise ValueError(msg)
         try:
             given = d["given_baseline"]
@@ -709,6 +747,9 @@ class Monitor:
                 msg = "monitor state does not match its labels (channel count)"
                 raise ValueError(msg)
             mon._runs = [_Run.from_dict(r, mon.settings.window_samples) for r in runs]
+            if d["version"] == 1:  # no stretch times: a gated channel's began at the last bin
+                for run in mon._runs:
+                    run.gated_since = mon._last_bin_t if run.gated else None
             mon._book.load(d["book"])
         except (KeyError, TypeError, IndexError) as exc:
             msg = f"monitor state is malformed: {type(exc).__name__}: {exc}"
@@ -771,6 +812,38 @@ def _back(run: object, cb: ChannelBaseline, direction: int, n_from: int, n: int,
     return direction * (mean - cb.reference.mean) < 0.5 * cb.design.min_change_used
 
 
+def stale_after_for(cb: ChannelBaseline, settings: MonitorSettings) -> float:
+    """Staleness age of a calibrated channel [s] (:mod:`monitor.settings`).
+
+    ``settings.stale_after`` if given; else max(tau, ARL1 T_s): tau the estimates'
+    correlation time, ARL1 the designed CUSUM's average run length [samples] at a
+    shift of the smallest change (z mean 2k, Siegmund's approximation) and T_s the
+    sample period.
+    """
+    if settings.stale_after is not None:
+        return float(settings.stale_after)
+    k, h = cb.design.drift, cb.design.threshold
+    arl1 = siegmund_arl(k, h, shift=2.0 * k)
+    delay = arl1 * cb.design.sample_period if math.isfinite(arl1) else 0.0
+    return max(correlation_time(cb), delay)
+
+
+def warmup_reason(elapsed: float, n_excited: int, settings: MonitorSettings) -> str:
+    """Plain words for a channel whose automatic baseline is being collected."""
+    return (f"the baseline is being collected: {elapsed:.4g} s of "
+            f"{settings.baseline_duration:.4g} s, {n_excited} excited samples "
+            f"(at least {MIN_SAMPLES} needed)")
+
+
+def uncalibrated_reason(baseline: Baseline, key: str) -> dict[str, object]:
+    """baseline_needed and reason of a channel the baseline could not calibrate."""
+    why = baseline.uncalibrated.get(key, "not in the given baseline")
+    need = baseline.needed.get(key)
+    if need is not None:
+        why += f" (calibrate again with {need:.4g} s more of excited baseline)"
+    return {"baseline_needed": need, "reason": why}
+
+
 def _health(channels: Sequence[Channel], params: list[ParameterHealth],
             alarms: tuple[Alarm, ...], t: float | None) -> Health:
     axes: list[str] = []
@@ -780,5 +853,5 @@ def _health(channels: Sequence[Channel], params: list[ParameterHealth],
     out = []
     for axis in axes:
         ps = tuple(p for c, p in zip(channels, params, strict=True) if c.axis == axis)
-        out.append(axis_health(axis, ps, alarms))
+        out.append(axis_health(axis, ps, alarms, t=t))
     return Health(t=t, axes=tuple(out), alarms=alarms)

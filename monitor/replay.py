@@ -30,6 +30,7 @@ from .baseline import (
     check_inputs,
     check_times,
     restart_flags,
+    warmup_needed,
     warn_nonfinite,
 )
 from .channels import Channel, monitored_channels
@@ -37,7 +38,14 @@ from .classify import FaultKind
 from .cusum import Cusum, CusumState, _cusum_kernel
 from .determination import CauseTable
 from .health import Health, ParameterHealth
-from .monitor import Monitor, _events, _health
+from .monitor import (
+    Monitor,
+    _events,
+    _health,
+    stale_after_for,
+    uncalibrated_reason,
+    warmup_reason,
+)
 from .reference import whiten
 from .settings import MonitorSettings
 from .trend import TrendResult, TrendState, _filter_trend_batch, smooth_trend
@@ -398,7 +406,7 @@ def replay_monitor(
                             n_now=n_now, window=window, trend=ts)
             else:
                 book.clear(ch, e[3], e[2])
-    health = _batch_health(channels, bins, calibrated, baseline, trend, book)
+    health = _batch_health(channels, bins, calibrated, baseline, trend, book, settings)
     return MonitorResult(
         t=bins.t, keys=tuple(ch.key for ch in channels), value=bins.value,
         excitation=bins.excitation, valid=bins.valid, z=z_all, g_up=gu_all, g_down=gd_all,
@@ -408,9 +416,12 @@ def replay_monitor(
 
 
 def _batch_health(channels: Sequence[Channel], bins: _Bins, calibrated: list,
-                  baseline: Baseline | None, trend: tuple, book: AlarmBook) -> Health:
+                  baseline: Baseline | None, trend: tuple, book: AlarmBook,
+                  settings: MonitorSettings) -> Health:
     params = []
     m = bins.t.size
+    if baseline is None:
+        need, elapsed = warmup_needed(bins.t, bins.valid.reshape(m, len(channels)), settings)
     for c, ch in enumerate(channels):
         cb = calibrated[c]
         kind, alarm_id = book.channel_kind(ch)
@@ -421,6 +432,16 @@ def _batch_health(channels: Sequence[Channel], bins: _Bins, calibrated: list,
         last = int(ok[-1]) if ok.size else None
         value = float(bins.value[-1, c]) if m and not gated else math.nan
         exc = float(bins.excitation[-1, c]) if m else math.nan
+        valid_idx = np.nonzero(bins.valid[:, c])[0]
+        since = None
+        if gated:
+            first = int(valid_idx[-1]) + 1 if valid_idx.size else 0
+            since = float(bins.t[first])
+        if baseline is None:
+            calib = {"baseline_needed": float(need[c]),
+                     "reason": warmup_reason(elapsed, int(valid_idx.size), settings)}
+        else:
+            calib = uncalibrated_reason(baseline, ch.key) if cb is None else {}
         params.append(ParameterHealth(
             parameter=ch.parameter, kind=kind, ready=cb is not None,
             value=value if math.isfinite(value) else None,
@@ -430,5 +451,10 @@ def _batch_health(channels: Sequence[Channel], bins: _Bins, calibrated: list,
             excitation=exc if math.isfinite(exc) else None,
             baseline=None if cb is None else cb.reference.mean,
             alarm_id=alarm_id,
+            t_trusted=float(bins.t[valid_idx[-1]]) if cb is not None and valid_idx.size
+            else None,
+            not_excited_since=since,
+            stale_after=None if cb is None else stale_after_for(cb, settings),
+            **calib,
         ))
     return _health(channels, params, tuple(book.alarms), float(bins.t[-1]) if m else None)

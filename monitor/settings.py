@@ -27,6 +27,13 @@ Defaults and why:
   a 50 % change from the baseline (at least twice the smallest change).
 * ``max_gap_factor = 2.5``: a gap of more than 2.5 sample periods, or a skipped bin,
   restarts the prewhitening predictor.
+* ``stale_after = None`` [s]: derived per channel from its calibration, as the longer
+  of the estimates' correlation time (:func:`monitor._book.correlation_time`: a
+  shorter unexcited stretch loses less than one independent estimate) and the
+  detection delay of the smallest change (the designed CUSUM's average run length at
+  a shift of min_change times the sample period: a fault starting during a shorter
+  stretch could not have been detected yet anyway). Health keeps the last trusted
+  status through an unexcited stretch up to this long (:mod:`monitor.health`).
 """
 
 from __future__ import annotations
@@ -76,6 +83,10 @@ class MonitorSettings:
         Default limit as a fraction of the baseline mean, > 0.
     max_gap_factor : float
         Predictor restart when samples are more than this many periods apart, >= 1.
+    stale_after : float or None
+        Age [s] after which the latest trusted estimate is stale (health: the
+        unexcited parameters turn the status into ``not_excited``); None: derived
+        from the calibration (module docstring).
 
     Examples
     --------
@@ -100,6 +111,7 @@ class MonitorSettings:
     limits: Mapping[str, float] = field(default_factory=dict)
     relative_limit: float = 0.5
     max_gap_factor: float = 2.5
+    stale_after: float | None = None
 
     def __post_init__(self) -> None:
         params = tuple(self.parameters)
@@ -126,6 +138,8 @@ class MonitorSettings:
         if gap < 1.0:
             msg = f"max_gap_factor must be >= 1 [sample periods], got {gap!r}"
             raise ValueError(msg)
+        if self.stale_after is not None:
+            v.positive(self.stale_after, "stale_after", "[s]")
         for name in ("min_change_abs", "limits"):
             mapping = getattr(self, name)
             if not isinstance(mapping, Mapping):

@@ -47,9 +47,41 @@ def test_health_status_priority_and_dict_shape():
     assert x.status is HealthStatus.WEAR and x.open_alarms == (wear.id,)
     both = axis_health("x", (_param(FaultKind.BREAK),), (wear, _example_alarm()))
     assert both.status is HealthStatus.BREAK
-    starved = axis_health("y", (_param(FaultKind.INSUFFICIENT_EXCITATION),), ())
-    assert starved.status is HealthStatus.INSUFFICIENT_EXCITATION
+    # the latest sample unexcited: a short stretch keeps the trusted status
+    starved = dataclasses.replace(_param(FaultKind.INSUFFICIENT_EXCITATION), t_trusted=2.0,
+                                  not_excited_since=2.5, stale_after=1.5)
+    short = axis_health("y", (starved,), (), t=3.0)
+    assert short.status is HealthStatus.HEALTHY and not short.stale
+    assert short.not_excited == {"coulomb": 2.5} and short.t_trusted == 2.0
+    long = axis_health("y", (starved,), (), t=3.6)   # 1.6 s > 1.5 s since trusted
+    assert long.status is HealthStatus.NOT_EXCITED and long.stale
+    assert "coulomb since t = 2.5 s" in long.reason
+    unready = dataclasses.replace(_param(FaultKind.NONE), ready=False, baseline_needed=4.0,
+                                  reason="a reference needs at least 20 baseline samples")
+    nb = axis_health("y", (starved, unready), (), t=3.6)
+    assert nb.status is HealthStatus.NOT_ENOUGH_BASELINE and nb.baseline_needed == 4.0
+    assert "20 baseline samples" in nb.reason and not nb.ready
+    assert "insufficient_excitation" not in {str(s) for s in HealthStatus}
     d = json.loads(json.dumps(Health(t=3.0, axes=(x, healthy), alarms=(wear,)).to_dict()))
     assert d["health"]["x"]["status"] == "wear" and d["health"]["y"]["status"] == "healthy"
     assert d["alarms"][0]["kind"] == "wear" and d["alarms"][0]["axis"] == "x"
     assert set(d["health"]["x"]["parameters"]) == {"coulomb"}
+    for key in ("t_trusted", "stale", "stale_after", "not_excited", "baseline_needed",
+                "reason", "open_alarms", "ready"):
+        assert key in d["health"]["x"], key
+    assert d["health"]["x"]["parameters"]["coulomb"]["status"] == "wear"
+
+
+def test_side_effects_round_trip_and_are_checked():
+    import pickle
+
+    alarm = _example_alarm()
+    d = json.loads(json.dumps(alarm.to_dict(), allow_nan=False))
+    assert d["side_effects"] == [{"parameter": "viscous", "kind": "wear", "direction": "down",
+                                  "magnitude": -0.4, "detected_at": 9.0}]
+    assert Alarm.from_dict(d) == alarm and pickle.loads(pickle.dumps(alarm)) == alarm
+    old = {k: v for k, v in d.items() if k not in ("side_effects", "magnitude_interval")}
+    assert Alarm.from_dict(old).side_effects == ()      # a dict of an older torquewatch
+    with pytest.raises(ValueError, match=r"side_effects\[0\].*detected_at"):
+        dataclasses.replace(alarm, side_effects=({"parameter": "viscous", "kind": "wear",
+                                                  "direction": "down", "magnitude": 1.0},))

@@ -137,16 +137,27 @@ def test_unexcited_samples_are_not_used(xy_labels, xy_nominal, xy_baseline, make
     exc[gated, 1] = 0.01       # coulomb_x not excited ...
     x[gated, 1] += 3.0         # ... and its estimate wanders off meanwhile
     mon = Monitor(xy_labels, baseline=xy_baseline)
-    kinds = []
+    kinds, seen = [], []
     for i in range(t.size):
         report = mon.update(t[i], x[i], excitation=exc[i])
-        if report.evaluated and 20.5 < report.t < 29.5:
+        if report.evaluated and 20.05 < report.t < 29.95:
             kinds.append(report.diagnoses[0].kind)
-            assert mon.health().axis("x").status is HealthStatus.INSUFFICIENT_EXCITATION
+            ax = mon.health().axis("x")
+            assert ax.not_excited == {"coulomb": pytest.approx(20.045)}  # mean time of the bin
+            assert ax.t_trusted == pytest.approx(19.945)   # the last excited 0.1 s bin
+            seen.append((report.t - ax.t_trusted, ax.status, ax.stale))
     assert set(kinds) == {FaultKind.INSUFFICIENT_EXCITATION}
+    after = mon.health().axis("x").parameters[0].stale_after   # coulomb's
+    assert 0.1 < after < 9.0   # derived from the calibration, shorter than the stretch
+    assert mon.health().axis("x").stale_after >= after        # the axis': the largest
+    for age, status, stale in seen:  # the trusted status kept up to stale_after, no longer
+        assert (status, stale) == ((HealthStatus.HEALTHY, False) if age <= after
+                                   else (HealthStatus.NOT_EXCITED, True))
+    assert {s for _, s, _ in seen} == {HealthStatus.HEALTHY, HealthStatus.NOT_EXCITED}
     mon.flush()
     assert mon.alarms == ()
     assert mon.health().status == {"x": "healthy", "y": "healthy"}
+    assert mon.health().axis("x").not_excited == {} and not mon.health().axis("x").stale
     assert mon.diagnoses()[0].kind is FaultKind.NONE
 
 

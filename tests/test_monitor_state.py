@@ -84,7 +84,7 @@ def test_json_round_trip_is_exact(xy_labels, xy_baseline, xy_nominal):
         (lambda d: "{not json", "not valid JSON"),
         (lambda d: json.dumps([1, 2]), "monitor state"),
         (lambda d: json.dumps({**d, "format": "other"}), "monitor state"),
-        (lambda d: json.dumps({**d, "version": STATE_VERSION + 1}), "version 2 is not supported"),
+        (lambda d: json.dumps({**d, "version": STATE_VERSION + 1}), "version 3 is not supported"),
         (lambda d: json.dumps({k: v for k, v in d.items() if k != "runs"}), "malformed"),
         (lambda d: json.dumps({**d, "runs": d["runs"][:1]}), "does not match"),
         (lambda d: json.dumps({**d, "settings": {**d["settings"], "bogus": 1}}), "bogus"),
