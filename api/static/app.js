@@ -619,10 +619,21 @@
     const config = await machineConfig(id);
     section.hidden = false;
     $("machine-title").textContent = `Machine ${id}`;
-    const statuses = Object.entries(health.health || {})
-      .map(([axis, h]) => `${axis}: ${statusText(h.status)}`).join(", ");
-    $("machine-summary").textContent =
-      `Latest sample t = ${fmt(health.t_last, 6)} s. ${statuses || "No axis reported yet."}`;
+    const axes = Object.entries(health.health || {});
+    $("machine-summary").textContent = health.t_last === null || health.t_last === undefined
+      ? "No samples yet." : `Latest sample t = ${fmt(health.t_last, 6)} s.`;
+    const summary = JSON.stringify(axes);
+    if ($("machine-axes").dataset.summary !== summary) {
+      $("machine-axes").dataset.summary = summary;
+      $("machine-axes").replaceChildren(...axes.map(([axis, h]) => {
+        const li = document.createElement("li");
+        li.append(`Axis ${axis}: `, statusBadge(h.status));
+        const detail = statusDetail(h);
+        if (h.stale) li.append(` stale (latest trusted estimate at t = ${fmt(h.t_trusted, 6)} s)`);
+        if (detail) li.append(` ${detail}`);
+        return li;
+      }));
+    }
 
     // The alarm list (active ones, with the service's ids) and the machine's open alarms
     // (the monitor's ids, unique within the machine).
