@@ -40,6 +40,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     os.environ["TORQUEWATCH_DATA"] = os.path.abspath(args.data or "torquewatch-data")
     os.environ["TORQUEWATCH_DATABASE"] = args.database or ""
     os.environ["TORQUEWATCH_MAX_BODY"] = str(args.max_body or MAX_BODY_BYTES)
+    os.environ["TORQUEWATCH_SQLITE_SYNC"] = args.sqlite_sync
     uvicorn.run("api.main:app_from_env", factory=True, host=args.host, port=args.port,
                 workers=args.workers, log_level=args.log_level)
     return 0
@@ -87,6 +88,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--database", help="database URL, e.g. postgresql://user@host:5432/db")
     p.add_argument("--workers", type=int, default=1, help="worker processes")
     p.add_argument("--max-body", type=int, default=None, help="largest JSON body [bytes]")
+    p.add_argument("--sqlite-sync", choices=("full", "normal"), default="full",
+                   help="SQLite: full = every commit synced to disk (survives a power cut; "
+                   "default), normal = WAL without a sync per commit (a killed process "
+                   "loses nothing; faster)")
     p.add_argument("--log-level", default="warning")
     p.set_defaults(func=_cmd_serve)
 

@@ -20,7 +20,7 @@ from fastapi.responses import JSONResponse
 from .dashboard import router as dashboard_router
 from .deps import Resources
 from .jobs import JobRunner, requeue_running
-from .routes import router
+from .routes import SELF_PARSED, router
 from .store import Store, database_url
 from .stream import BatchError, Conflict, NotFound, StreamService
 
@@ -93,6 +93,7 @@ def create_app(
     max_upload_bytes: int = MAX_UPLOAD_BYTES,
     run_jobs: bool = True,
     recover_jobs: bool = False,
+    sqlite_synchronous: str = "full",
 ) -> FastAPI:
     """The service's application.
 
@@ -111,6 +112,8 @@ def create_app(
         Run queued batch jobs in a thread of this process.
     recover_jobs : bool
         Queue again jobs left running (only where one process starts the service).
+    sqlite_synchronous : str
+        ``"full"`` or ``"normal"`` (SQLite only; see :class:`api.store.Store`).
 
     Examples
     --------
@@ -122,7 +125,8 @@ def create_app(
     """
     folder = Path("torquewatch-data" if data_dir is None else data_dir).resolve()
     if store is None:
-        store = Store.open(database_url(folder, database))
+        store = Store.open(database_url(folder, database),
+                           sqlite_synchronous=sqlite_synchronous)
     else:
         store.migrate()
     if recover_jobs:
@@ -166,16 +170,33 @@ def create_app(
                                          "type": "value_error"}]}, status_code=422)
 
     app.add_middleware(BodyLimit, max_body=max_body_bytes, max_upload=max_upload_bytes)
+    app.openapi = lambda: _openapi(app)  # type: ignore[method-assign]
     return app
+
+
+def _openapi(app: FastAPI) -> dict[str, object]:
+    """The OpenAPI document, with the schemas of the bodies the endpoints parse."""
+    if app.openapi_schema is None:
+        from fastapi.openapi.utils import get_openapi
+        from pydantic.json_schema import models_json_schema
+
+        doc = get_openapi(title=app.title, version=app.version,
+                          description=app.description, routes=app.routes)
+        _, defs = models_json_schema([(m, "validation") for m in SELF_PARSED],
+                                     ref_template="#/components/schemas/{model}")
+        doc.setdefault("components", {}).setdefault("schemas", {}).update(defs["$defs"])
+        app.openapi_schema = doc
+    return app.openapi_schema
 
 
 def app_from_env() -> FastAPI:
     """The app of one uvicorn worker process: TORQUEWATCH_DATA, TORQUEWATCH_DATABASE,
-    TORQUEWATCH_MAX_BODY (set by ``torquewatch serve``)."""
+    TORQUEWATCH_MAX_BODY, TORQUEWATCH_SQLITE_SYNC (set by ``torquewatch serve``)."""
     return create_app(
         data_dir=os.environ.get("TORQUEWATCH_DATA"),
         database=os.environ.get("TORQUEWATCH_DATABASE") or None,
         max_body_bytes=int(os.environ.get("TORQUEWATCH_MAX_BODY", MAX_BODY_BYTES)),
+        sqlite_synchronous=os.environ.get("TORQUEWATCH_SQLITE_SYNC", "full"),
     )
 
 

@@ -155,6 +155,11 @@ class Store:
     ----------
     url : str
         SQLAlchemy URL (see :func:`database_url`); an SQLite file's folder is created.
+    sqlite_synchronous : str
+        SQLite only: ``"full"`` (default; a commit is on disk before the answer, it
+        survives a power cut) or ``"normal"`` (WAL without a sync per commit: a killed
+        process loses nothing, a power cut may lose the last commits; faster where a
+        sync is slow).
 
     Examples
     --------
@@ -169,22 +174,28 @@ class Store:
     'world'
     """
 
-    def __init__(self, url: str) -> None:
+    def __init__(self, url: str, *, sqlite_synchronous: str = "full") -> None:
+        if sqlite_synchronous not in ("full", "normal"):
+            msg = f"sqlite_synchronous must be 'full' or 'normal', got {sqlite_synchronous!r}"
+            raise ValueError(msg)
         self.url = url
+        self.sqlite_synchronous = sqlite_synchronous
         self.is_sqlite = url.startswith("sqlite")
         if self.is_sqlite:
             path = sa.engine.make_url(url).database
             if path and path != ":memory:":
                 Path(path).parent.mkdir(parents=True, exist_ok=True)
-            self.write_engine = self._sqlite_engine(url, immediate=True)
-            self.read_engine = self._sqlite_engine(url, immediate=False)
+            self.write_engine = self._sqlite_engine(url, immediate=True,
+                                                    sync=sqlite_synchronous)
+            self.read_engine = self._sqlite_engine(url, immediate=False,
+                                                   sync=sqlite_synchronous)
         else:
             self.write_engine = sa.create_engine(url, pool_pre_ping=True, pool_size=10,
                                                  max_overflow=20)
             self.read_engine = self.write_engine
 
     @staticmethod
-    def _sqlite_engine(url: str, *, immediate: bool) -> Engine:
+    def _sqlite_engine(url: str, *, immediate: bool, sync: str) -> Engine:
         engine = sa.create_engine(url, connect_args={"check_same_thread": False,
                                                      "timeout": 60.0},
                                   pool_size=20, max_overflow=20)
@@ -195,7 +206,7 @@ class Store:
             dbapi_conn.isolation_level = None
             cur = dbapi_conn.cursor()
             cur.execute("PRAGMA journal_mode=WAL")
-            cur.execute("PRAGMA synchronous=FULL")
+            cur.execute(f"PRAGMA synchronous={sync.upper()}")
             cur.execute("PRAGMA foreign_keys=ON")
             cur.execute("PRAGMA busy_timeout=60000")
             cur.close()
@@ -207,9 +218,9 @@ class Store:
         return engine
 
     @classmethod
-    def open(cls, url: str) -> Store:
+    def open(cls, url: str, *, sqlite_synchronous: str = "full") -> Store:
         """Connect, create the tables or upgrade them to :data:`SCHEMA_VERSION`."""
-        store = cls(url)
+        store = cls(url, sqlite_synchronous=sqlite_synchronous)
         store.migrate()
         return store
 

@@ -454,7 +454,7 @@ class StreamService:
 
     def __init__(self, store: Store) -> None:
         self.store = store
-        self._cache: dict[str, tuple[int, MachineState]] = {}
+        self._cache: dict[str, tuple[int, MachineState, dict[str, str]]] = {}
         self._lock = threading.Lock()
         self._machine_locks: dict[str, threading.Lock] = {}
 
@@ -462,36 +462,42 @@ class StreamService:
         with self._lock:
             return self._machine_locks.setdefault(machine, threading.Lock())
 
-    def _load(self, machine: str) -> tuple[int, MachineState, dict[str, str]]:
-        cached = self._cache.pop(machine, None)
+    def _version(self, machine: str) -> int:
         with self.store.read() as conn:
             version = conn.execute(sa.select(machines.c.version).where(
                 machines.c.id == machine)).scalar_one_or_none()
-            if version is None:
+        if version is None:
+            msg = f"machine {machine!r} is not registered"
+            raise NotFound(msg)
+        return int(version)
+
+    def _load(self, machine: str) -> tuple[int, MachineState, dict[str, str]]:
+        with self.store.read() as conn:
+            row = conn.execute(sa.select(
+                machines.c.version, machines.c.config, machines.c.mode,
+                machines.c.stream_state, machines.c.monitor_state, machines.c.t_last,
+                machines.c.n_samples).where(machines.c.id == machine)).first()
+            if row is None:
                 msg = f"machine {machine!r} is not registered"
                 raise NotFound(msg)
             cleared = dict(conn.execute(sa.select(alarms.c.uid, alarms.c.cleared_reason).where(
                 alarms.c.machine == machine, alarms.c.cleared_manually.is_(True))).all())
-            cleared = {uid.split(":", 1)[1]: reason for uid, reason in cleared.items()}
-            if cached is not None and cached[0] == version:
-                return version, cached[1], cleared
-            row = conn.execute(sa.select(
-                machines.c.version, machines.c.config, machines.c.mode,
-                machines.c.stream_state, machines.c.monitor_state, machines.c.t_last,
-                machines.c.n_samples).where(machines.c.id == machine)).one()
+        cleared = {uid.split(":", 1)[1]: reason for uid, reason in cleared.items()}
         config = machine_config_from_mapping(json.loads(row.config), where="machine config")
         state = MachineState.load(config, row.mode, row.stream_state, row.monitor_state,
                                   row.t_last, row.n_samples)
-        return row.version, state, cleared
+        return int(row.version), state, cleared
 
     def _commit(self, machine: str, version: int, state: MachineState, cleared: dict,
                 rows: list[dict], changed: list, *, monitor_changed: bool,
-                alarm_updates: Mapping[str, dict] | None = None) -> dict:
-        health = state.health(cleared, machine)
-        values = {"version": version + 1, "mode": state.mode, "t_last": state.t_last,
-                  "n_samples": state.n_samples, "stream_state": state.dump_stream(),
-                  "health": _health_text(health), "labels": json.dumps(list(state.labels)),
-                  "units": json.dumps(list(state.units))}
+                alarm_updates: Mapping[str, dict] | None = None) -> None:
+        values: dict[str, object] = {
+            "version": version + 1, "mode": state.mode, "t_last": state.t_last,
+            "n_samples": state.n_samples, "stream_state": state.dump_stream(),
+            "labels": json.dumps(list(state.labels)), "units": json.dumps(list(state.units))}
+        if monitor_changed or changed or alarm_updates or version == 0:
+            # the health document changes only with the monitor (t_last is its own column)
+            values["health"] = _health_text(state.health(cleared, machine))
         if monitor_changed:
             values["monitor_state"] = state.dump_monitor()
         with self.store.write() as conn:
@@ -505,21 +511,33 @@ class StreamService:
                 _upsert_alarms(conn, machine, changed, cleared)
             for uid, vals in (alarm_updates or {}).items():
                 conn.execute(alarms.update().where(alarms.c.uid == uid).values(**vals))
-        self._cache[machine] = (version + 1, state)
-        return health
+        self._cache[machine] = (version + 1, state, cleared)
 
     def _run(self, machine: str, fn) -> object:  # noqa: ANN001
+        """Run fn(version, state, cleared) on the latest state, retried on a conflict.
+
+        The cached state of this process is used without a read; the write's version
+        check finds out if another process wrote in between (then: reload, recompute).
+        A refusal computed on a cached state is only given once the version is
+        confirmed current (a stale state must not refuse a good batch).
+        """
         with self._mlock(machine):
             for _ in range(_RETRIES):
-                version, state, cleared = self._load(machine)
+                cached = self._cache.pop(machine, None)
+                if cached is None:
+                    version, state, cleared = self._load(machine)
+                else:
+                    version, state, cleared = cached
                 try:
-                    out = fn(version, state, cleared)
+                    return fn(version, state, {**cleared})
                 except _Retry:
                     continue
-                except BaseException:
-                    self._cache.pop(machine, None)
+                except BatchError:
+                    if cached is not None and self._version(machine) != version:
+                        continue
+                    # a refused batch leaves the state as it was: keep it
+                    self._cache[machine] = (version, state, cleared)
                     raise
-                return out
         msg = f"machine {machine!r}: too many concurrent writers, try again"
         raise Conflict(msg)
 
@@ -591,7 +609,8 @@ class StreamService:
 
     def forget(self, machine: str) -> None:
         """Drop the cached state of a machine (deleted)."""
-        self._cache.pop(machine, None)
+        with self._lock:
+            self._cache.pop(machine, None)
 
 
 def _split_uid(uid: str) -> tuple[str, str]:

@@ -139,7 +139,7 @@ def test_bad_batches_are_422_naming_field_and_index_and_write_nothing(env) -> No
         "body", "axes", "x", "w"]
     assert loc({"t": t2, "axes": {"x": ax, "y": ax}, "extra": 1}) == ["body", "extra"]
     assert loc({"axes": {"x": ax, "y": ax}}) == ["body", "t"]
-    assert loc(text="{not json") == ["body", 1]
+    assert loc(text="{not json") == ["body"]
     assert snapshot() == before
     assert client.post("/v1/machines/nope/samples", json=ok,
                        headers=h["write"]).status_code == 404
