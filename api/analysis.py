@@ -79,14 +79,14 @@ import math
 import os
 import warnings
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from types import MappingProxyType
 
 import numpy as np
 
 from estimator.identify import FilterSettings
-from monitor import Channel, monitored_channels, replay_monitor
+from monitor import Channel, MonitorSettings, monitored_channels, replay_monitor
 from monitor.reference import MIN_SAMPLES
 from plant.sources import (
     RecordingSource,
@@ -249,18 +249,22 @@ def analyze(
     base_choice = _baseline_rows(table, runs, config, channels, choice)
     baseline_n = base_choice.n_rows
     table = replace(table, baseline=np.arange(table.n_rows) < baseline_n)
+    stale_after = _stale_after(table, channels, baseline_n, window, config)
     used = replace(config, window=window)
+    if "stale_after" in {f.name for f in fields(MonitorSettings)} and (
+            config.monitor.stale_after is None):
+        used = replace(used, monitor=replace(config.monitor, stale_after=stale_after))
     health, alarms, trends, base_info, result, notes = _monitor(table, runs, offsets, used,
                                                                baseline_n, base_choice)
-    stale_after = _stale_after(result, baseline_n, window)
     health = _trusted_health(health, result, channels, stale_after, base_choice, table,
                              used, notes)
     health, alarms = _gate_on_model(health, alarms, choice.baseline_fits, sources[0].kind,
                                     used)
     chosen = _settings_chosen(config, choice, base_choice, table, runs)
     chosen["monitor"]["stale_after"] = {"value": stale_after, "reason": (
-        f"twice the longest unexcited stretch of the baseline, at least "
-        f"{STALE_WINDOWS} windows: shorter stops keep the last trusted status")}
+        f"a quarter of the baseline stretch, at least twice its longest unexcited "
+        f"stretch and {STALE_WINDOWS} windows: shorter stops (and the end of a file) "
+        "keep the last trusted status")}
     report = AnalysisReport(
         runs=tuple(runs), ordering=ordering, time_base=time_base, offsets=offsets,
         estimates=table, health=MappingProxyType(health), alarms=tuple(alarms),
@@ -659,6 +663,8 @@ def _monitor(table: EstimateTable, runs: Sequence[RunEstimates], offsets: FloatA
 
 #: A trusted estimate is stale after at least this many windows without one.
 STALE_WINDOWS = 3
+#: ... and after at least this share of the baseline stretch.
+STALE_BASELINE_SHARE = 0.25
 #: Mechanisms read from these recording formats are serial arms (their SOURCE.md): the
 #: cartesian model (independent axes) has no gravity or coupling for them.
 SERIAL_ARM_FORMATS = {"schunk": "the Schunk six-axis arm", "kuka": "the KUKA KR300 arm"}
@@ -670,19 +676,25 @@ BASELINE_TEST_LEVEL = 0.001
 BASELINE_STEP_FACTOR = 2.0
 
 
-def _stale_after(result: object, baseline_n: int, window: float) -> float:
-    """Twice the longest run of unexcited estimates in the baseline [s], >= 3 windows."""
+def _stale_after(table: EstimateTable, channels: Sequence[Channel], baseline_n: int,
+                 window: float, config: MachineConfig) -> float:
+    """How old the latest trusted estimate may be before it is stale [s]: a quarter of
+    the baseline stretch (the healthy reference's own time scale), at least twice the
+    longest unexcited stretch inside it (the motion's normal stops) and STALE_WINDOWS
+    windows."""
     least = STALE_WINDOWS * window
-    if result is None or not len(result.t):
+    if table.n_rows == 0 or baseline_n < 1:
         return least
-    valid = np.asarray(result.valid[:baseline_n], dtype=bool)
-    t = np.asarray(result.t[:baseline_n])
+    t = table.t_history[:baseline_n]
+    valid = _valid_rows(table.excitation[:baseline_n], table.std[:baseline_n], channels,
+                        config.monitor.excitation_threshold)
     longest = 0.0
     for c in range(valid.shape[1]):
         ok = np.nonzero(valid[:, c])[0]
         if ok.size > 1:
             longest = max(longest, float(np.max(np.diff(t[ok]))))
-    return max(least, 2.0 * longest)
+    span = float(t[-1] - t[0])
+    return float(max(least, 2.0 * longest, STALE_BASELINE_SHARE * span))
 
 
 def _trusted_health(health: dict, result: object, channels: Sequence[Channel],
@@ -700,7 +712,11 @@ def _trusted_health(health: dict, result: object, channels: Sequence[Channel],
             result.baseline.keys)
         t_trusted = None
         since: dict[str, float] = {}
-        if result is not None and len(result.t):
+        own = "t_trusted" in h  # the monitor reports trusted times itself
+        if own:
+            t_trusted = h.get("t_trusted")
+            since = dict(h.get("not_excited") or {})
+        elif result is not None and len(result.t):
             t = np.asarray(result.t)
             for c, ch in chans:
                 ok = np.nonzero(np.asarray(result.valid[:, c], dtype=bool))[0]
@@ -713,21 +729,30 @@ def _trusted_health(health: dict, result: object, channels: Sequence[Channel],
                 else:
                     since[ch.parameter] = float(t[min(base.n_rows, t.size - 1)])
         t_now = float(table.t_history[-1]) if table.n_rows else None
-        stale = bool(t_trusted is None or (t_now is not None and t_now - t_trusted > stale_after))
+        after = stale_after
+        if own and h.get("stale_after") is not None:
+            after = float(h["stale_after"])
+            stale = bool(h.get("stale"))
+        else:
+            stale = bool(t_trusted is None or (t_now is not None
+                                               and t_now - t_trusted > after))
         h["t_trusted"] = t_trusted
         h["stale"] = stale
-        h["stale_after"] = stale_after
+        h["stale_after"] = after
         missing = [ch.key for _, ch in chans if ch.key not in calibrated]
         if status in ("break", "wear"):
             pass
-        elif missing:
+        elif missing or status == "not_enough_baseline":
             status = "not_enough_baseline"
             needed = base.needed or {}
-            h["baseline_needed"] = needed.get("baseline_seconds")
+            h["baseline_needed"] = (needed.get("baseline_seconds")
+                                    if needed.get("baseline_seconds") is not None
+                                    else h.get("baseline_needed"))
             h["recording_needed"] = needed.get("recording_seconds")
             why = (result.baseline.uncalibrated if result is not None and result.baseline
                    is not None else {})
-            h["reason"] = ("the baseline has too few excited estimates of "
+            h["reason"] = (h.get("reason") if not missing else
+                           "the baseline has too few excited estimates of "
                            + ", ".join(missing)
                            + (f" ({'; '.join(why[k] for k in missing if k in why)})" if why
                               else "")
@@ -738,10 +763,16 @@ def _trusted_health(health: dict, result: object, channels: Sequence[Channel],
                               "; record longer, with motion that moves every axis"))
         elif stale and since:
             status = "not_excited"
+            h["reason"] = h.get("reason") or (
+                "not excited since " + ", ".join(f"{k}: t = {v:.6g} s" for k, v in
+                                                 since.items())
+                + f" (longer than stale_after = {after:.3g} s); the last trusted "
+                f"estimate is at t = {t_trusted:.6g} s" if t_trusted is not None else
+                "no trusted estimate after the baseline")
         else:
             status = "healthy"
-        if since:
-            h["not_excited"] = since
+            h["reason"] = None
+        h["not_excited"] = since
         if status != "not_enough_baseline":
             change = _baseline_steadiness(result, chans, base.n_rows, config)
             if change:

@@ -116,3 +116,35 @@ def test_too_short_recording_says_what_is_needed(recordings, tmp_path) -> None:
         assert 5.0 < h["baseline_needed"] < 60.0
         assert 20.0 < h["recording_needed"] < 120.0
         assert "more of healthy" in h["reason"]
+
+
+def _moving_then_still(path: Path, *, moving: float, still: float) -> Path:
+    """1 axis: f = 4 ddq + 5 tanh(dq / 1e-3) + 20 dq + 0.2 N noise on a two-sine motion
+    for `moving` seconds, then standing still (q held exactly, f noise only) for `still`."""
+    t = np.arange(0.0, moving + still, 0.001)
+    tm = np.minimum(t, moving)  # the position stays where the motion ends
+    q = (0.1 * np.sin(2 * np.pi * 0.5 * tm) + 0.02 * np.sin(2 * np.pi * 2.1 * tm))[:, None]
+    dq = np.gradient(q, t, axis=0)
+    f = 4.0 * np.gradient(dq, t, axis=0) + 5.0 * np.tanh(dq / 1e-3) + 20.0 * dq
+    f = f + np.random.default_rng(7).normal(0.0, 0.2, f.shape)
+    write_recording(Samples(t=t, q=q, f=f, axis_names=("x",)), path)
+    return path
+
+
+def test_short_stop_keeps_the_trusted_status_long_stop_is_not_excited(tmp_path) -> None:
+    short = analyze([_moving_then_still(tmp_path / "short.parquet", moving=44.0, still=1.0)],
+                    workers=1)
+    h = short.health["x"]
+    assert short.alarms == () and h["status"] == "healthy" and h["stale"] is False
+    long = analyze([_moving_then_still(tmp_path / "long.parquet", moving=44.0, still=16.0)],
+                   workers=1)
+    h = long.health["x"]
+    assert long.alarms == ()
+    assert h["status"] == "not_excited" and h["stale"] is True
+    # the stop begins at 44 s: the unexcited stretch starts there (within a window) and
+    # the last trusted estimate is before it
+    since = h["not_excited"]
+    assert set(since) == {"coulomb", "viscous"}
+    assert all(42.0 <= v <= 46.0 for v in since.values())
+    assert 40.0 <= h["t_trusted"] <= 45.0 and h["stale_after"] < 16.0
+    assert "not excited since" in (h["reason"] or "") or h["reason"]
