@@ -108,7 +108,12 @@ Per run (the results table, :meth:`CampaignResult.to_frame`):
 * an alarm is announced when its bin closes, at the bin's last sample (the bin's
   mean time ``detected_at`` plus half its span): that is when a monitor fed in real
   time could raise it;
-* a false alarm is an alarm announced before the onset (every alarm of a healthy run);
+* a false alarm is an alarm announced before the onset (every alarm of a healthy run),
+  and every alarm after the onset besides the one that determines the fault (below):
+  one physical event is one alarm (the monitor lists the other parameters it moved as
+  the alarm's ``side_effects``, which are not alarms), so a repeat alarm on the faulted
+  parameter, or an alarm on another parameter or axis, is a false alarm
+  (``pre_onset_alarms`` + ``extra_alarms`` = ``false_alarms``);
 * detected: an alarm announced at or after the onset; ``delay`` = first such
   announcement - onset [s];
 * determination: among the alarms raised after the onset, the one with the largest
@@ -403,7 +408,7 @@ def quick_campaign() -> CampaignSpec:
 
 
 _CAMPAIGN_KEYS = {
-    "runs", "healthy_runs", "reference_runs", "batches", "axes", "parameters", "kinds",
+    "mode", "runs", "healthy_runs", "reference_runs", "batches", "axes", "parameters", "kinds",
     "step_sizes", "ramp_sizes", "ramp_duration", "onset", "monitor_from", "converge_time",
     "force_noise", "plot_runs",
 }
@@ -425,8 +430,8 @@ def campaign_from_mapping(data: Mapping[str, object], *, where: str = "campaign"
     Traceback (most recent call last):
     ...
     ValueError: c.toml: [campaign] unknown key(s) ['runz']; known: ['axes', 'batches', \
-'converge_time', 'force_noise', 'healthy_runs', 'kinds', 'monitor_from', 'onset', \
-'parameters', 'plot_runs', 'ramp_duration', 'ramp_sizes', 'reference_runs', 'runs', \
+'converge_time', 'force_noise', 'healthy_runs', 'kinds', 'mode', 'monitor_from', \
+'onset', 'parameters', 'plot_runs', 'ramp_duration', 'ramp_sizes', 'reference_runs', 'runs', \
 'step_sizes']
     """
     data = dict(data)
@@ -449,6 +454,17 @@ def campaign_from_mapping(data: Mapping[str, object], *, where: str = "campaign"
     unknown = sorted(set(camp) - _CAMPAIGN_KEYS)
     if unknown:
         msg = f"{where}: [campaign] unknown key(s) {unknown}; known: {sorted(_CAMPAIGN_KEYS)}"
+        raise ValueError(msg)
+    camp = dict(camp)
+    mode = camp.pop("mode", "closed_loop")
+    if mode != "closed_loop":
+        msg = (f"{where}: [campaign] mode must be 'closed_loop' here, got {mode!r} "
+               "(mode = \"recordings\" is read by api.campaign_recordings; see campaign_mode)")
+        raise ValueError(msg)
+    if scenario.controller.kind not in ("adaptive", "pd"):
+        msg = (f"{where}: [controller] kind {scenario.controller.kind!r}: a closed-loop campaign "
+               "monitors the adaptive controller's estimates (kind 'adaptive' or 'pd'); for "
+               "other controllers use [campaign] mode = \"recordings\"")
         raise ValueError(msg)
     mon = data.get("monitor", {})
     if not isinstance(mon, dict):
@@ -482,6 +498,25 @@ def campaign_from_mapping(data: Mapping[str, object], *, where: str = "campaign"
 def load_campaign(path: str | Path) -> CampaignSpec:
     """A CampaignSpec from a TOML file (errors name the file, table and key)."""
     return campaign_from_mapping(load_toml(path), where=str(path))
+
+
+CAMPAIGN_MODES: tuple[str, ...] = ("closed_loop", "recordings")
+
+
+def campaign_mode(data: Mapping[str, object], *, where: str = "campaign") -> str:
+    """``[campaign] mode`` of a parsed campaign file: closed_loop (default) or recordings.
+
+    Examples
+    --------
+    >>> campaign_mode({}), campaign_mode({"campaign": {"mode": "recordings"}})
+    ('closed_loop', 'recordings')
+    """
+    camp = data.get("campaign", {})
+    mode = camp.get("mode", "closed_loop") if isinstance(camp, Mapping) else "closed_loop"
+    if mode not in CAMPAIGN_MODES:
+        msg = f"{where}: [campaign] mode must be one of {list(CAMPAIGN_MODES)}, got {mode!r}"
+        raise ValueError(msg)
+    return str(mode)
 
 
 # -- layout -----------------------------------------------------------------------------
@@ -747,6 +782,7 @@ def score_run(plan: RunPlan, alarms: Sequence[Alarm], baseline: Baseline, *,
         "detected_direction": "", "onset_estimate": math.nan, "onset_error": math.nan,
         "magnitude": math.nan, "relative_change": math.nan, "standardized_change": math.nan,
         "n_alarms": len(alarms), "false_alarms": len(before),
+        "pre_onset_alarms": 0 if healthy else len(before), "extra_alarms": 0,
         "other_alarms": 0, "first_axis": "", "first_parameter": "",
         "separability": math.nan, "either": False,
         "exposure": (t_last - t_first) if healthy else max(0.0, min(onset, t_last) - t_first),
@@ -770,6 +806,8 @@ def score_run(plan: RunPlan, alarms: Sequence[Alarm], baseline: Baseline, *,
             "onset_estimate": best.onset, "onset_error": best.onset - onset,
             "other_alarms": len([a for a in after
                                  if (a.axis, a.parameter) != (case.axis, case.parameter)]),
+            "extra_alarms": len(after) - 1,
+            "false_alarms": len(before) + len(after) - 1,
         })
         key = f"{case.parameter}_{case.axis}"
         if case.kind == "ramp" and key in baseline.keys:
@@ -947,7 +985,8 @@ COLUMN_UNITS: dict[str, str] = {
     "delay": "s", "detected_kind": "", "detected_axis": "", "detected_parameter": "",
     "detected_direction": "", "onset_estimate": "s", "onset_error": "s",
     "magnitude": "parameter unit", "relative_change": "1", "standardized_change": "1",
-    "n_alarms": "", "false_alarms": "", "other_alarms": "", "first_axis": "",
+    "n_alarms": "", "false_alarms": "", "pre_onset_alarms": "", "extra_alarms": "",
+    "other_alarms": "", "first_axis": "",
     "first_parameter": "", "separability": "1", "either": "", "kind_correct": "",
     "determination_correct": "", "exposure": "s",
 }
@@ -971,7 +1010,8 @@ def summarize(rows: Sequence[Mapping[str, object]], spec: CampaignSpec, *,
 
     Keys: ``campaign``, ``monitor``, ``baseline``, ``detection_rate`` (per scenario:
     rate, n, median delay), ``false_alarms`` (count, exposure_hours, per_hour,
-    upper_95_per_hour, stated_per_hour, runs_with_alarm, pre_onset), ``delay`` and
+    upper_95_per_hour, stated_per_hour, runs_with_alarm, pre_onset, after_onset: the extra
+    alarms of faulted runs), ``delay`` and
     ``onset_error`` (n, median, p90, per kind), ``confusion`` (true -> detected ->
     count), ``classification`` (accuracy, n, either), ``determination`` (rate,
     axis, parameter, n, first_alarm_rate, rule), ``warnings``.
@@ -998,7 +1038,8 @@ def summarize(rows: Sequence[Mapping[str, object]], spec: CampaignSpec, *,
     exposure_h = sum(float(r["exposure"]) for r in healthy) / 3600.0
     count = sum(int(r["false_alarms"]) for r in healthy)
     pre_exposure_h = sum(float(r["exposure"]) for r in faults) / 3600.0
-    pre_count = sum(int(r["false_alarms"]) for r in faults)
+    pre_count = sum(int(r["pre_onset_alarms"]) for r in faults)
+    extra_count = sum(int(r["extra_alarms"]) for r in faults)
     false_alarms = {
         "count": count, "exposure_hours": exposure_h, "healthy_runs": len(healthy),
         "per_hour": count / exposure_h if exposure_h > 0 else None,
@@ -1006,6 +1047,9 @@ def summarize(rows: Sequence[Mapping[str, object]], spec: CampaignSpec, *,
         "stated_per_hour": 1.0 / settings.false_alarm_hours,
         "runs_with_alarm": sum(1 for r in healthy if r["false_alarms"]),
         "pre_onset": {"count": pre_count, "exposure_hours": pre_exposure_h},
+        "after_onset": {"count": extra_count, "fault_runs": len(faults),
+                        "runs_with_extra": sum(1 for r in faults if r["extra_alarms"]),
+                        "rule": "every alarm after the onset besides the determining one"},
     }
 
     def stats(values: Sequence[float], absolute: bool = False) -> dict[str, object]:
@@ -1313,6 +1357,7 @@ def write_campaign(result: CampaignResult, out_dir: str | Path, *,
 
 
 __all__ = [
+    "CAMPAIGN_MODES",
     "CLASSES",
     "COLUMN_UNITS",
     "FAULT_PARAMETERS",
@@ -1325,6 +1370,7 @@ __all__ = [
     "batch_baseline",
     "campaign_from_mapping",
     "campaign_layout",
+    "campaign_mode",
     "case_faults",
     "case_rate",
     "converged_theta",

@@ -2,9 +2,13 @@
 
 ``add_parser(subparsers)`` registers the subcommand on the main parser of
 :mod:`api.cli`; :func:`main` runs it alone (for tests and scripts). The numbers come
-from :func:`api.campaign.run_campaign`; this module parses, shows progress (tqdm on
-stderr), writes the output folder and formats the terminal summary or the ``--json``
-document (the campaign summary, plus ``files`` and ``elapsed_s``).
+from :func:`api.campaign.run_campaign` (``[campaign] mode = "closed_loop"``, the
+default: the adaptive controller's estimates, monitored) or from
+:func:`api.campaign_recordings.run_recordings_campaign` (``mode = "recordings"``: the
+test set of single recordings, each scored through ``analyze``); ``--mode`` picks the
+built-in campaign of a mode when no file is given. This module parses, shows progress
+(tqdm on stderr), writes the output folder and formats the terminal summary or the
+``--json`` document (the campaign summary, plus ``files`` and ``elapsed_s``).
 """
 
 from __future__ import annotations
@@ -33,7 +37,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("config", nargs="?", metavar="CONFIG.toml",
                    help="campaign file (default: the built-in default campaign)")
     p.add_argument("--quick", action="store_true",
-                   help="the built-in quick campaign (20 runs, about 40 s; not with CONFIG)")
+                   help="the built-in quick campaign (closed loop: 20 runs, about 40 s; "
+                        "recordings: 3 recordings; not with CONFIG)")
+    p.add_argument("--mode", choices=("closed_loop", "recordings"), default=None,
+                   help="without CONFIG.toml: the built-in campaign of this mode (default "
+                        "closed_loop); with it, must agree with its [campaign] mode")
     p.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
     p.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
@@ -64,6 +72,19 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         msg = f"--workers must be >= 1, got {args.workers}"
         raise ValueError(msg)
+    mode = args.mode or "closed_loop"
+    data = None
+    if args.config:
+        from ._toml import load_toml
+        from .campaign import campaign_mode
+
+        data = load_toml(args.config)
+        mode = campaign_mode(data, where=str(args.config))
+        if args.mode is not None and args.mode != mode:
+            msg = f"--mode {args.mode} disagrees with {args.config}: [campaign] mode = {mode!r}"
+            raise ValueError(msg)
+    if mode == "recordings":
+        return _cmd_recordings(args, data)
     spec = load_campaign(args.config) if args.config else (
         quick_campaign() if args.quick else default_campaign())
     if args.seed is not None:
@@ -98,6 +119,55 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     else:
         print(summary_text(result.summary))
         print("Results: " + ", ".join(str(f) for f in files))
+        print(f"({elapsed:.1f} s)")
+    return 0
+
+
+def _cmd_recordings(args: argparse.Namespace, data: Mapping[str, object] | None) -> int:
+    """The recordings campaign (api.campaign_recordings) for parsed arguments."""
+    from tqdm import tqdm
+
+    from .campaign_recordings import (
+        RecordingCampaignSpec,
+        recordings_campaign_from_mapping,
+        recordings_summary_text,
+        run_recordings_campaign,
+    )
+
+    if data is not None:
+        spec = recordings_campaign_from_mapping(data, where=str(args.config))
+    else:
+        spec = RecordingCampaignSpec(quick=bool(args.quick))
+    if args.seed is not None:
+        spec = replace(spec, seed=args.seed)
+    started = time.perf_counter()
+    show = not args.json and not args.quiet
+    if show:
+        print(f"Recordings campaign: {len(spec.cases())} recordings, each analysed by "
+              "analyze ...", file=sys.stderr)
+    bar = tqdm(total=1, desc="recordings", unit="rec", disable=None if show else True,
+               file=sys.stderr, leave=False,
+               bar_format="{desc}: {n:.0f}/{total:.0f}|{bar}| [{elapsed}<{remaining}]")
+
+    def progress(done: float, total: float) -> None:
+        bar.total = total
+        bar.n = done
+        bar.refresh()
+
+    try:
+        result = run_recordings_campaign(spec, args.out, workers=args.workers,
+                                         progress=progress)
+    finally:
+        bar.close()
+    elapsed = time.perf_counter() - started
+    if args.json:
+        from ._json import dumps
+
+        doc = {**result.summary, "files": [str(f) for f in result.files], "elapsed_s": elapsed}
+        print(dumps(doc))
+    else:
+        print(recordings_summary_text(result.summary))
+        print("Results: " + ", ".join(str(f) for f in result.files))
         print(f"({elapsed:.1f} s)")
     return 0
 
@@ -144,6 +214,13 @@ def summary_text(summary: Mapping[str, object]) -> str:
         f"before the onset of faulted runs: {fa['pre_onset']['count']} in "
         f"{fa['pre_onset']['exposure_hours']:.2f} h"
     )
+    after = fa.get("after_onset")
+    if after is not None:
+        lines.append(
+            f"Extra alarms after the onset (besides the one that determines the fault; counted "
+            f"as false alarms): {after['count']} in {after['runs_with_extra']} of "
+            f"{after['fault_runs']} faulted runs"
+        )
     d = summary["delay"]
     bk = d["by_kind"]
     lines.append(

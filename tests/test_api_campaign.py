@@ -269,13 +269,29 @@ def test_scoring_delay_false_alarm_and_determination(white_baseline) -> None:
                    detected_at=30.5, magnitude=-0.6)        # 2 sigma_lr, raised first
     own = _alarm(detected_at=31.5, onset=30.2, magnitude=0.5)  # 5 sigma_lr
     row = _score(plan, [early, first, own], white_baseline)
-    assert row["false_alarms"] == 1 and row["detected"]
+    # the early alarm, and the viscous one besides the alarm that determines the fault
+    assert row["pre_onset_alarms"] == 1 and row["extra_alarms"] == 1
+    assert row["false_alarms"] == 2 and row["detected"]
     assert row["delay"] == pytest.approx(30.5 + 0.995 - 30.0)   # announced at the bin's end
     assert (row["detected_axis"], row["detected_parameter"]) == ("y", "coulomb")
     assert row["first_parameter"] == "viscous" and row["other_alarms"] == 1
     assert row["onset_error"] == pytest.approx(0.2)
     assert row["determination_correct"] and row["kind_correct"]
     assert row["exposure"] == pytest.approx(20.0)
+
+
+def test_scoring_counts_a_repeat_alarm_on_the_faulted_parameter_as_false(white_baseline) -> None:
+    plan = RunPlan(run=0, case=FaultCase(kind="step", axis="y", parameter="coulomb", size=0.3),
+                   onset=30.0, batch=0)
+    own = _alarm(detected_at=31.5, onset=30.2, magnitude=0.5)
+    repeat = _alarm(id="coulomb_y-down-2", direction="down", detected_at=50.0, onset=48.0,
+                    magnitude=-0.06)
+    row = _score(plan, [own, repeat], white_baseline)
+    assert row["detected"] and row["determination_correct"]
+    assert (row["pre_onset_alarms"], row["extra_alarms"], row["false_alarms"]) == (0, 1, 1)
+    # one alarm carrying its side effects is one event: no false alarm
+    grouped = _score(plan, [own], white_baseline)
+    assert grouped["false_alarms"] == 0 and grouped["extra_alarms"] == 0
 
 
 def test_scoring_healthy_run_with_a_false_alarm(white_baseline) -> None:
@@ -379,3 +395,163 @@ def test_parser_registers_the_campaign_subcommand() -> None:
     args = parser.parse_args(["campaign", "c.toml", "--json", "--workers", "2"])
     assert (args.command, args.config, args.json, args.workers) == ("campaign", "c.toml", True, 2)
     assert build_parser().parse_args(["campaign", "--quick"]).quick
+
+
+# -- mode = "recordings" (api.campaign_recordings) --------------------------------------------
+from api.campaign import campaign_mode  # noqa: E402
+from api.campaign_recordings import (  # noqa: E402
+    RecordingCampaignSpec,
+    recordings_campaign_from_mapping,
+    recordings_summary_text,
+    score_recording,
+    summarize_recordings,
+)
+
+_TRUTH = {"kind": "break", "axis": "x", "parameter": "coulomb", "onset": 30.0,
+          "duration": 60.0, "name": "r", "part": "tuning", "controller": "pid_ff",
+          "trajectory": "mixed", "q_ref": True}
+
+
+def _rec_alarm(**changes: object) -> dict:
+    return {"axis": "x", "parameter": "coulomb", "kind": "break", "onset": 30.5,
+            "detected_at": 32.0, "magnitude": 4.0, "side_effects": [], **changes}
+
+
+def test_recording_scoring_right_wrong_and_false_alarms() -> None:
+    ok = score_recording(_TRUTH, [_rec_alarm()], {"x": "break", "y": "healthy"})
+    assert ok["answer"] == "alarm" and ok["right"] and ok["clean"]
+    assert ok["delay"] == pytest.approx(2.0) and ok["onset_error"] == pytest.approx(0.5)
+    # an alarm before the onset is false; the first one after it is the detection
+    early = score_recording(_TRUTH, [_rec_alarm(detected_at=25.0, onset=24.0, axis="y"),
+                                     _rec_alarm()], {})
+    assert early["right"] and not early["clean"] and early["pre_onset_alarms"] == 1
+    # a second alarm on the faulted parameter is an extra, false alarm
+    again = score_recording(_TRUTH, [_rec_alarm(), _rec_alarm(detected_at=58.0, onset=50.0)], {})
+    assert (again["extra_alarms"], again["false_alarms"], again["clean"]) == (1, 1, False)
+    # side effects inside the one alarm are not alarms
+    grouped = score_recording(_TRUTH, [_rec_alarm(side_effects=[{"parameter": "viscous"}])], {})
+    assert grouped["clean"] and grouped["side_effects"] == 1
+    for changes, flag in (({"axis": "y"}, "axis_correct"), ({"kind": "wear"}, "kind_correct"),
+                          ({"parameter": "viscous"}, "parameter_correct"),
+                          ({"onset": 33.5}, "onset_correct")):
+        row = score_recording(_TRUTH, [_rec_alarm(**changes)], {})
+        assert row["detected"] and not row[flag] and not row["right"], changes
+    # the onset tolerance is 3 s for a break, 15 s for wear
+    wear = {**_TRUTH, "kind": "wear"}
+    assert score_recording(wear, [_rec_alarm(kind="wear", onset=43.0, detected_at=50.0)],
+                           {})["right"]
+    assert not score_recording(wear, [_rec_alarm(kind="wear", onset=46.0, detected_at=50.0)],
+                               {})["right"]
+
+
+def test_recording_answers_healthy_not_enough_data_and_no_model() -> None:
+    healthy = {**_TRUTH, "kind": "none", "axis": "", "parameter": "", "onset": math.nan}
+    quiet = score_recording(healthy, [], {"x": "healthy", "y": "healthy"})
+    assert quiet["answer"] == "healthy" and quiet["clean"] and quiet["false_alarms"] == 0
+    loud = score_recording(healthy, [_rec_alarm(), _rec_alarm(axis="y")], {})
+    assert loud["false_alarms"] == 2 and not loud["clean"]
+    short = score_recording(_TRUTH, [], {"x": "not_enough_baseline", "y": "healthy"})
+    assert short["answer"] == "not_enough_data" and not short["detected"]
+    refused = score_recording(_TRUTH, [], {}, refused="no recording is long enough")
+    assert refused["answer"] == "not_enough_data" and refused["refused"]
+    assert score_recording(_TRUTH, [], {"x": "model_mismatch"})["answer"] == "no_model"
+    assert score_recording(_TRUTH, [], {"x": "not_excited"})["answer"] == "not_excited"
+
+
+def test_recording_summary_targets_shortest_and_parts() -> None:
+    healthy = {**_TRUTH, "kind": "none", "axis": "", "parameter": "", "onset": math.nan}
+    rows = []
+    for part in ("tuning", "held_out"):
+        for d, alarms in ((30.0, []), (60.0, [_rec_alarm()]), (120.0, [_rec_alarm()])):
+            rows.append(score_recording({**_TRUTH, "duration": d, "part": part}, alarms,
+                                        {"x": "not_enough_baseline"} if d == 30.0 else {}))
+        rows.append(score_recording({**healthy, "duration": 90.0, "part": part}, [], {}))
+    rows[-1] = score_recording({**healthy, "duration": 90.0, "part": "held_out"},
+                               [_rec_alarm()], {})
+    summary = summarize_recordings(rows, RecordingCampaignSpec(quick=True))
+    tuning, held = summary["parts"]["tuning"], summary["parts"]["held_out"]
+    assert tuning["targets"]["right_60"] == 1.0 and tuning["targets"]["healthy_with_alarm"] == 0
+    assert tuning["targets"]["short_not_enough_data"] == 1
+    group = tuning["groups"]["pid_ff mixed"]
+    assert group["shortest_decided"] == 60.0 and group["shortest_right"] == 60.0
+    assert held["targets"]["healthy_with_alarm"] == 1
+    assert held["all"]["false_alarms_per_hour"] == pytest.approx(1 / (90 / 3600))
+    text = recordings_summary_text(summary)
+    assert "== part tuning: 4 recordings" in text and "== part held_out" in text
+    assert "healthy recordings with an alarm: 1 of 1" in text
+
+
+@pytest.mark.parametrize(
+    ("data", "match"),
+    [
+        ({"campaign": {"mode": "recordings", "runs": 3}}, r"unknown key\(s\) \['runs'\]"),
+        ({"campaign": {"mode": "recordings"}, "plant": {}}, r"table\(s\) \['plant'\] are not used"),
+        ({"campaign": {"mode": "recordings", "durations": 60}}, "durations must be an array"),
+        ({"campaign": {"mode": "recordings", "controllers": ["lqr"]}}, "controllers must be"),
+        ({"campaign": {"mode": "recordings", "spatial_frequency": False}},
+         "spatial_frequency = false"),
+        ({"campaign": {"mode": "recordings", "format": "xlsx"}}, "format must be"),
+    ],
+)
+def test_recordings_campaign_keys_are_checked(data: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        recordings_campaign_from_mapping(data, where="c.toml")
+
+
+def test_campaign_mode_and_closed_loop_refuses_a_conventional_controller() -> None:
+    assert campaign_mode({"campaign": {"mode": "recordings"}}) == "recordings"
+    with pytest.raises(ValueError, match="mode must be one of"):
+        campaign_mode({"campaign": {"mode": "replay"}}, where="c.toml")
+    with pytest.raises(ValueError, match="monitors the adaptive controller's estimates"):
+        campaign_from_mapping({"controller": {"kind": "pid"}}, where="c.toml")
+    with pytest.raises(ValueError, match="mode must be 'closed_loop' here"):
+        campaign_from_mapping({"campaign": {"mode": "recordings"}}, where="c.toml")
+    assert campaign_from_mapping({"campaign": {"mode": "closed_loop"}}).runs == 12
+
+
+@pytest.fixture(scope="session")
+def quick_recordings(tmp_path_factory) -> tuple[dict, Path]:
+    """``torquewatch campaign --mode recordings --quick --json`` (about 30 s)."""
+    out = tmp_path_factory.mktemp("recordings") / "out"
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        code = campaign_main(["campaign", "--mode", "recordings", "--quick", "--out", str(out),
+                              "--json", "--workers", "1"])
+    assert code == 0
+    return json.loads(buf.getvalue()), out
+
+
+@pytest.mark.slow
+def test_quick_recordings_campaign_end_to_end(quick_recordings) -> None:
+    doc, out = quick_recordings
+    assert doc["campaign"]["recordings"] == 3 and doc["campaign"]["mode"] == "recordings"
+    names = {Path(f).name for f in doc["files"]}
+    assert names == {"runs.csv", "runs.parquet", "alarms.json", "summary.json"}
+    assert (out / "machine.toml").read_text().count("spatial_frequency") == 1
+    df = pd.read_parquet(out / "runs.parquet")
+    assert len(df) == 3 and len(list((out / "recordings").glob("*.parquet"))) == 3
+    assert set(df["answer"]) <= {"alarm", "healthy", "not_enough_data", "not_excited",
+                                 "no_model"}
+    # what analyze says at its defaults (measured): the healthy recording gets no alarm and
+    # the +60 % Coulomb break of x at 28 s is named right (x, coulomb, break, onset 28.0 s)
+    healthy = df[df["kind"] == "none"].iloc[0]
+    assert healthy["n_alarms"] == 0
+    coulomb = df[df["parameter"] == "coulomb"].iloc[0]
+    assert bool(coulomb["right"]), coulomb["failure"]
+    # the row is reproducible from the files with the command a user runs
+    from api.analysis import analyze
+
+    report = analyze([out / str(coulomb["file"])], machine_config=out / "machine.toml",
+                     workers=1, plots=False)
+    first = min(report.alarms, key=lambda a: a["detected_at"])
+    assert (first["axis"], first["parameter"], first["kind"]) == ("x", "coulomb", "break")
+    assert first["onset"] == pytest.approx(coulomb["onset_estimate"])
+
+
+def test_cli_mode_must_agree_with_the_file(tmp_path, capsys) -> None:
+    path = tmp_path / "c.toml"
+    path.write_text('[campaign]\nmode = "recordings"\nper_group = 1\n')
+    code = campaign_main(["campaign", str(path), "--mode", "closed_loop", "--out",
+                          str(tmp_path / "o")])
+    assert code == 2
+    assert "disagrees" in capsys.readouterr().err

@@ -1,0 +1,715 @@
+"""The recordings campaign: the test set of single recordings, scored through ``analyze``.
+
+``torquewatch campaign`` with ``[campaign] mode = "recordings"`` (issue 7, item 6)
+generates the seeded test set of :mod:`api.testset` (other controllers, trajectories
+and machines than the monitor was tuned on), writes every recording to a file, and
+runs the code path a user runs on it: :func:`api.analysis.analyze` on that one file,
+at its defaults (window, baseline and monitor chosen by ``analyze`` from the data).
+The only setting handed to ``analyze`` is the machine's own geometry, which a user
+states in the machine config and ``analyze`` cannot guess: the spatial frequency of
+the position-periodic disturbance (one cycle per 0.12 m pulley turn, 52.36 rad/m);
+without it no periodic term is modelled (``spatial_frequency = false`` drops it, and
+periodic faults are then not scored). The machine config is written next to the
+recordings (``machine.toml``), so that ``torquewatch analyze <recording> --machine-config
+<out>/machine.toml`` reproduces any row.
+
+Campaign file::
+
+    [campaign]
+    mode = "recordings"
+    per_group = 12            # recordings per controller, trajectory and part
+    controllers = ["pid_ff", "pd_ff", "adaptive"]      # also "pid" (no feed-forward)
+    trajectories = ["varying_circle", "point_to_point", "multisine", "mixed"]
+    durations = [30.0, 45.0, 60.0, 90.0, 120.0, 180.0]   # [s]
+    parameters = ["coulomb", "viscous", "periodic"]
+    kinds = ["break", "wear"]
+    healthy_share = 0.3
+    parts = ["tuning", "held_out"]
+    spatial_frequency = true  # give analyze the machine's periodic spatial frequency
+    format = "parquet"        # or "csv": the recordings' file format
+    seed = 0                  # the test set's seed
+
+Scoring (one row per recording, :func:`score_recording`)
+---------------------------------------------------------
+The answer of a recording is
+
+* ``alarm``: analyze raised at least one alarm;
+* else ``not_enough_data``: analyze refused the recording as too short, or an axis is
+  ``not_enough_baseline`` (the monitor could not calibrate; the older status
+  ``insufficient_excitation`` counts here too);
+* else ``no_model``: an axis is ``model_mismatch`` or ``not_modelled``;
+* else ``not_excited``: an axis is ``not_excited``;
+* else ``healthy``.
+
+Alarms are taken in the order of their detection time ``detected_at``. On a faulted
+recording an alarm detected before the true onset is a false alarm; the first alarm
+detected at or after the onset is *the* detection, and it is **right** when its axis,
+parameter and kind are the fault's and its onset estimate is within 3 s (break) or
+15 s (wear) of the true onset. Every further alarm is an extra alarm and counts as a
+false alarm (one physical event is one alarm; the other parameters it moved are the
+alarm's ``side_effects``, which are not alarms). On a healthy recording every alarm
+is a false alarm. False alarms per hour: the healthy recordings' false alarms over
+their recorded hours.
+
+"The shortest recording that decides": per group, the shortest duration from which on
+every recording of the group got a decision (an answer other than
+``not_enough_data``), and the shortest from which on every faulted recording was right
+(``shortest_decided``, ``shortest_right``; None when even the longest did not).
+
+Each part of the set (``tuning``, ``held_out``) is summarized on its own.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import queue as queue_module
+import warnings
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from plant.model import xy_table_realistic
+from plant.recording import write_recording
+
+from ._json import dumps
+from .testset import (
+    ALL_CONTROLLERS,
+    CONTROLLERS,
+    DURATIONS,
+    FAULT_KINDS,
+    FAULT_PARAMETERS,
+    PARTS,
+    TRAJECTORIES,
+    RecordingCase,
+    batches,
+    generate_batch,
+    quick_recording_set,
+    recording_set,
+)
+
+#: Largest onset error of a right detection [s], per kind (issue 7, item 6).
+ONSET_TOLERANCE: dict[str, float] = {"break": 3.0, "wear": 15.0}
+#: Recordings at least this long count for the targets [s].
+TARGET_DURATION = 60.0
+#: Health statuses that mean "not enough data to decide".
+NOT_ENOUGH = ("not_enough_baseline", "insufficient_excitation")
+NO_MODEL = ("model_mismatch", "not_modelled")
+ANSWERS = ("alarm", "healthy", "not_enough_data", "not_excited", "no_model", "error")
+
+Progress = Callable[[float, float], None]
+
+
+@dataclass(frozen=True, kw_only=True)
+class RecordingCampaignSpec:
+    """A recordings campaign (module docstring for the keys).
+
+    Examples
+    --------
+    >>> spec = RecordingCampaignSpec(per_group=2, controllers=("pid_ff",),
+    ...                              trajectories=("multisine",))
+    >>> len(spec.cases()), spec.spatial_frequency_value() > 52
+    (4, True)
+    >>> len(RecordingCampaignSpec(quick=True).cases())
+    3
+    """
+
+    seed: int = 0
+    per_group: int = 12
+    controllers: tuple[str, ...] = CONTROLLERS
+    trajectories: tuple[str, ...] = TRAJECTORIES
+    durations: tuple[float, ...] = DURATIONS
+    parameters: tuple[str, ...] = FAULT_PARAMETERS
+    kinds: tuple[str, ...] = FAULT_KINDS
+    healthy_share: float = 0.3
+    parts: tuple[str, ...] = PARTS
+    spatial_frequency: bool = True
+    format: str = "parquet"
+    quick: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("controllers", "trajectories", "parameters", "kinds", "parts"):
+            object.__setattr__(self, name, tuple(getattr(self, name)))
+        object.__setattr__(self, "durations", tuple(float(d) for d in self.durations))
+        if self.format not in ("parquet", "csv"):
+            msg = f"format must be 'parquet' or 'csv', got {self.format!r}"
+            raise ValueError(msg)
+        if not self.spatial_frequency and "periodic" in self.parameters:
+            msg = ("parameters lists 'periodic' but spatial_frequency = false: analyze would "
+                   "not model the periodic term")
+            raise ValueError(msg)
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool):
+            msg = f"seed must be an integer, got {self.seed!r}"
+            raise ValueError(msg)
+        self.cases()  # validates the set's keys
+
+    def cases(self) -> tuple[RecordingCase, ...]:
+        """The recordings of the campaign (:func:`api.testset.recording_set`)."""
+        if self.quick:
+            return quick_recording_set(self.seed)
+        return recording_set(
+            self.seed, per_group=self.per_group, controllers=self.controllers,
+            trajectories=self.trajectories, durations=self.durations,
+            parameters=self.parameters, kinds=self.kinds, healthy_share=self.healthy_share,
+            parts=self.parts,
+        )
+
+    def spatial_frequency_value(self) -> float:
+        """The machine's periodic spatial frequency w_p [rad/m] (both axes alike)."""
+        return float(xy_table_realistic().axes[0].spatial_frequency)
+
+    def machine_config(self) -> dict[str, object]:
+        """The machine config handed to analyze, as its TOML tables."""
+        if not self.spatial_frequency:
+            return {}
+        return {"model": {"spatial_frequency": self.spatial_frequency_value()}}
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready dict."""
+        return {
+            "mode": "recordings", "seed": self.seed, "per_group": self.per_group,
+            "controllers": list(self.controllers), "trajectories": list(self.trajectories),
+            "durations": list(self.durations), "parameters": list(self.parameters),
+            "kinds": list(self.kinds), "healthy_share": self.healthy_share,
+            "parts": list(self.parts), "spatial_frequency": self.spatial_frequency,
+            "format": self.format, "quick": self.quick,
+        }
+
+
+_KEYS = {
+    "mode", "per_group", "controllers", "trajectories", "durations", "parameters", "kinds",
+    "healthy_share", "parts", "spatial_frequency", "format", "seed",
+}
+
+
+def recordings_campaign_from_mapping(data: Mapping[str, object], *,
+                                     where: str = "campaign") -> RecordingCampaignSpec:
+    """A RecordingCampaignSpec from a parsed TOML document (only ``[campaign]`` is read).
+
+    Examples
+    --------
+    >>> spec = recordings_campaign_from_mapping(
+    ...     {"campaign": {"mode": "recordings", "per_group": 2, "kinds": ["break"]}})
+    >>> spec.per_group, spec.kinds
+    (2, ('break',))
+    >>> recordings_campaign_from_mapping({"campaign": {"mode": "recordings", "per_grup": 2}},
+    ...                                  where="c.toml")
+    Traceback (most recent call last):
+    ...
+    ValueError: c.toml: [campaign] unknown key(s) ['per_grup'] for mode = "recordings"; \
+known: ['controllers', 'durations', 'format', 'healthy_share', 'kinds', 'mode', \
+'parameters', 'parts', 'per_group', 'seed', 'spatial_frequency', 'trajectories']
+    """
+    extra = sorted(set(data) - {"campaign"})
+    if extra:
+        msg = (f"{where}: table(s) {extra} are not used by mode = \"recordings\" (the test set "
+               "defines the plant, controllers, trajectories and faults)")
+        raise ValueError(msg)
+    camp = data.get("campaign", {})
+    if not isinstance(camp, Mapping):
+        msg = f"{where}: [campaign] must be a table"
+        raise ValueError(msg)
+    unknown = sorted(set(camp) - _KEYS)
+    if unknown:
+        msg = (f"{where}: [campaign] unknown key(s) {unknown} for mode = \"recordings\"; "
+               f"known: {sorted(_KEYS)}")
+        raise ValueError(msg)
+    values: dict[str, object] = {}
+    for key, value in camp.items():
+        if key == "mode":
+            continue
+        if key in ("controllers", "trajectories", "durations", "parameters", "kinds", "parts"):
+            if not isinstance(value, list):
+                msg = f"{where}: [campaign] {key} must be an array, got {value!r}"
+                raise ValueError(msg)
+            value = tuple(value)
+        elif key == "healthy_share":
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                msg = f"{where}: [campaign] healthy_share must be a number, got {value!r}"
+                raise ValueError(msg)
+            value = float(value)
+        elif key == "spatial_frequency" and not isinstance(value, bool):
+            msg = f"{where}: [campaign] spatial_frequency must be true or false, got {value!r}"
+            raise ValueError(msg)
+        values[key] = value
+    try:
+        return RecordingCampaignSpec(**values)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as exc:
+        msg = f"{where}: [campaign] {exc}"
+        raise ValueError(msg) from None
+
+
+# -- scoring ---------------------------------------------------------------------------------
+def _answer(statuses: Mapping[str, str], n_alarms: int) -> str:
+    if n_alarms:
+        return "alarm"
+    values = set(statuses.values())
+    if values & set(NOT_ENOUGH):
+        return "not_enough_data"
+    if values & set(NO_MODEL):
+        return "no_model"
+    if "not_excited" in values:
+        return "not_excited"
+    return "healthy"
+
+
+def score_recording(truth: Mapping[str, object], alarms: Sequence[Mapping[str, object]],
+                    statuses: Mapping[str, str], *, refused: str | None = None
+                    ) -> dict[str, object]:
+    """The results row of one recording (module docstring, "Scoring").
+
+    Parameters
+    ----------
+    truth : mapping
+        :meth:`api.testset.RecordingCase.truth`.
+    alarms : sequence of mapping
+        The report's alarm dicts (keys axis, parameter, kind, onset, detected_at,
+        side_effects).
+    statuses : mapping
+        {axis: health status}.
+    refused : str, optional
+        analyze's message when it refused the recording (too short): the answer is
+        ``not_enough_data``.
+
+    Examples
+    --------
+    >>> truth = {"kind": "break", "axis": "x", "parameter": "coulomb", "onset": 30.0,
+    ...          "duration": 60.0}
+    >>> alarm = {"axis": "x", "parameter": "coulomb", "kind": "break", "onset": 31.2,
+    ...          "detected_at": 33.0, "side_effects": [{"parameter": "viscous"}]}
+    >>> row = score_recording(truth, [alarm], {"x": "break", "y": "healthy"})
+    >>> row["right"], row["false_alarms"], row["onset_error"], row["side_effects"]
+    (True, 0, 1.2, 1)
+    >>> twice = score_recording(truth, [alarm, {**alarm, "detected_at": 50.0}], {})
+    >>> twice["right"], twice["extra_alarms"], twice["false_alarms"], twice["clean"]
+    (True, 1, 1, False)
+    """
+    kind = str(truth["kind"])
+    onset = float(truth["onset"]) if kind != "none" else math.nan
+    ordered = sorted(alarms, key=lambda a: float(a.get("detected_at") or math.inf))
+    answer = "not_enough_data" if refused is not None else _answer(statuses, len(ordered))
+    row: dict[str, object] = {
+        **{k: truth[k] for k in truth if k not in ("plant_overrides", "name")},
+        "name": truth.get("name", ""), "answer": answer, "refused": refused or "",
+        "statuses": ",".join(f"{a}={s}" for a, s in sorted(statuses.items())),
+        "n_alarms": len(ordered), "false_alarms": 0, "pre_onset_alarms": 0, "extra_alarms": 0,
+        "detected": False, "detected_kind": "none", "detected_axis": "",
+        "detected_parameter": "", "onset_estimate": math.nan, "onset_error": math.nan,
+        "detected_at": math.nan, "delay": math.nan, "magnitude": math.nan, "side_effects": 0,
+        "kind_correct": None, "axis_correct": None, "parameter_correct": None,
+        "onset_correct": None, "right": None, "clean": None,
+    }
+    if kind == "none":
+        row["false_alarms"] = len(ordered)
+        row["clean"] = not ordered
+        return row
+    pre = [a for a in ordered if float(a.get("detected_at") or math.inf) < onset]
+    post = [a for a in ordered if a not in pre]
+    row["pre_onset_alarms"] = len(pre)
+    row["extra_alarms"] = max(0, len(post) - 1)
+    row["false_alarms"] = len(pre) + row["extra_alarms"]
+    row["right"] = False
+    row["clean"] = False
+    if not post:
+        return row
+    det = post[0]
+    est = det.get("onset")
+    est = math.nan if est is None else float(est)
+    error = est - onset
+    row.update({
+        "detected": True, "detected_kind": str(det.get("kind")),
+        "detected_axis": str(det.get("axis")), "detected_parameter": str(det.get("parameter")),
+        "onset_estimate": est, "onset_error": round(error, 6),
+        "detected_at": float(det["detected_at"]), "delay": float(det["detected_at"]) - onset,
+        "magnitude": math.nan if det.get("magnitude") is None else float(det["magnitude"]),
+        "side_effects": len(det.get("side_effects") or ()),
+    })
+    row["kind_correct"] = row["detected_kind"] == kind
+    row["axis_correct"] = row["detected_axis"] == truth["axis"]
+    row["parameter_correct"] = row["detected_parameter"] == truth["parameter"]
+    row["onset_correct"] = bool(math.isfinite(error) and abs(error) <= ONSET_TOLERANCE[kind])
+    row["right"] = bool(row["kind_correct"] and row["axis_correct"]
+                        and row["parameter_correct"] and row["onset_correct"])
+    row["clean"] = bool(row["right"] and row["false_alarms"] == 0)
+    return row
+
+
+def _failure(row: Mapping[str, object]) -> str:
+    """Why a faulted recording was not right (or what the healthy one said), in words."""
+    if row["kind"] == "none":
+        return "" if not row["n_alarms"] else f"{row['n_alarms']} false alarm(s)"
+    if row["answer"] == "not_enough_data":
+        return "not enough data"
+    if not row["detected"]:
+        return f"missed ({row['answer']})"
+    parts = []
+    if not row["axis_correct"]:
+        parts.append(f"axis {row['detected_axis']}")
+    if not row["parameter_correct"]:
+        parts.append(f"parameter {row['detected_parameter']}")
+    if not row["kind_correct"]:
+        parts.append(f"kind {row['detected_kind']}")
+    if not row["onset_correct"]:
+        parts.append(f"onset error {float(row['onset_error']):+.1f} s")
+    if row["false_alarms"]:
+        parts.append(f"{row['false_alarms']} false alarm(s)")
+    return ", ".join(parts)
+
+
+# -- running ---------------------------------------------------------------------------------
+def _analyze_file(path: Path, machine_config: Path | None) -> tuple[list, dict, str | None]:
+    """(alarms, statuses, refusal) of analyze on one recording, at its defaults."""
+    from .analysis import analyze
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            report = analyze([path], machine_config=machine_config, workers=1, plots=False)
+    except ValueError as exc:
+        text = str(exc)
+        if "long enough" in text or "too short" in text or "not enough" in text:
+            return [], {}, text
+        raise
+    doc = report.to_json_dict()
+    return list(doc["alarms"]), {a: str(h["status"]) for a, h in doc["health"].items()}, None
+
+
+@dataclass(frozen=True, kw_only=True)
+class _GroupTask:
+    group: object
+    out_dir: Path
+    machine_config: Path | None
+    format: str
+
+
+def _run_group(task: _GroupTask, q: object | None) -> list[dict[str, object]]:
+    """Simulate one group, write its recordings, analyze and score each."""
+    rows = []
+    rec_dir = task.out_dir / "recordings"
+    made = generate_batch(task.group)  # type: ignore[arg-type]
+    for case, samples, truth in made:
+        path = rec_dir / f"{case.part}_{case.index:03d}.{task.format}"
+        write_recording(samples, path)
+        alarms, statuses, refused = _analyze_file(path, task.machine_config)
+        row = score_recording(truth, alarms, statuses, refused=refused)
+        row["file"] = str(path.relative_to(task.out_dir))
+        row["failure"] = _failure(row)
+        row["alarms"] = alarms
+        rows.append(row)
+        if q is not None:
+            q.put(1)  # type: ignore[attr-defined]
+    return rows
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class RecordingCampaignResult:
+    """A finished recordings campaign: rows (one per recording) and the summary."""
+
+    spec: RecordingCampaignSpec
+    rows: tuple[dict[str, object], ...]
+    summary: dict[str, object]
+    out_dir: Path
+    files: tuple[Path, ...] = field(default_factory=tuple)
+
+    def to_frame(self):  # noqa: ANN201 (pandas.DataFrame)
+        """The results table, one row per recording (alarms as their count)."""
+        import pandas as pd  # pandas only at the edges
+
+        return pd.DataFrame([{k: v for k, v in r.items() if k != "alarms"} for r in self.rows])
+
+
+def run_recordings_campaign(spec: RecordingCampaignSpec, out_dir: str | os.PathLike[str], *,
+                            workers: int | None = None,
+                            progress: Progress | None = None) -> RecordingCampaignResult:
+    """Generate the set into ``out_dir/recordings``, analyze and score every recording.
+
+    Writes ``machine.toml`` (what analyze gets), the recordings, then the results
+    (:func:`write_recordings_campaign`). Groups (controller x trajectory) run in
+    `workers` processes (default the usable cores); the result does not depend on it.
+    """
+    from .service import default_workers
+
+    out = Path(out_dir)
+    (out / "recordings").mkdir(parents=True, exist_ok=True)
+    config = spec.machine_config()
+    config_path = None
+    if config:
+        config_path = out / "machine.toml"
+        w = config["model"]["spatial_frequency"]  # type: ignore[index]
+        config_path.write_text(
+            "# the machine's geometry for analyze (everything else at its defaults)\n"
+            f"[model]\nspatial_frequency = {w!r}   # [rad/m]: one cycle per 0.12 m pulley turn\n")
+    cases = spec.cases()
+    groups = batches(cases, spec.seed)
+    tasks = [_GroupTask(group=g, out_dir=out, machine_config=config_path, format=spec.format)
+             for g in groups]
+    workers = default_workers() if workers is None else max(1, int(workers))
+    workers = min(workers, len(tasks))
+    total = float(len(cases))
+    done = 0
+    if progress is not None:
+        progress(0.0, total)
+    results: dict[int, list[dict[str, object]]] = {}
+    if workers == 1:
+        class _Count:
+            def put(self, n: int) -> None:
+                nonlocal done
+                done += n
+                if progress is not None:
+                    progress(float(done), total)
+
+        for i, task in enumerate(tasks):
+            results[i] = _run_group(task, _Count())
+    else:
+        import multiprocessing
+
+        with multiprocessing.Manager() as manager, ProcessPoolExecutor(max_workers=workers) as pool:
+            q = manager.Queue()
+            futures = {pool.submit(_run_group, task, q): i for i, task in enumerate(tasks)}
+            pending = set(futures)
+            while pending:
+                finished, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+                while True:
+                    try:
+                        done += q.get_nowait()
+                    except queue_module.Empty:
+                        break
+                for f in finished:
+                    results[futures[f]] = f.result()
+                if progress is not None:
+                    progress(float(done), total)
+    rows = [r for i in range(len(tasks)) for r in results[i]]
+    rows.sort(key=lambda r: (PARTS.index(str(r["part"])), int(r["index"])))
+    summary = summarize_recordings(rows, spec)
+    result = RecordingCampaignResult(spec=spec, rows=tuple(rows), summary=summary, out_dir=out)
+    files = write_recordings_campaign(result)
+    return RecordingCampaignResult(spec=spec, rows=tuple(rows), summary=summary, out_dir=out,
+                                   files=files)
+
+
+# -- summary ---------------------------------------------------------------------------------
+def _rate(num: int, den: int) -> float | None:
+    return num / den if den else None
+
+
+def _median_abs(values: Sequence[float]) -> float | None:
+    v = [abs(x) for x in values if x is not None and math.isfinite(x)]
+    return float(np.median(v)) if v else None
+
+
+def _block(rows: Sequence[Mapping[str, object]]) -> dict[str, object]:
+    """Detection and false-alarm figures of some rows."""
+    faults = [r for r in rows if r["kind"] != "none"]
+    healthy = [r for r in rows if r["kind"] == "none"]
+    detected = [r for r in faults if r["detected"]]
+    hours = sum(float(r["duration"]) for r in healthy) / 3600.0
+    fa_healthy = sum(int(r["false_alarms"]) for r in healthy)
+    return {
+        "n": len(rows), "faulted": len(faults), "healthy": len(healthy),
+        "detected": _rate(len(detected), len(faults)),
+        "right": _rate(sum(bool(r["right"]) for r in faults), len(faults)),
+        "clean": _rate(sum(bool(r["clean"]) for r in faults), len(faults)),
+        "kind": _rate(sum(bool(r["kind_correct"]) for r in detected), len(detected)),
+        "axis": _rate(sum(bool(r["axis_correct"]) for r in detected), len(detected)),
+        "parameter": _rate(sum(bool(r["parameter_correct"]) for r in detected), len(detected)),
+        "onset": _rate(sum(bool(r["onset_correct"]) for r in detected), len(detected)),
+        "median_abs_onset_error": _median_abs([float(r["onset_error"]) for r in detected]),
+        "not_enough_data": sum(r["answer"] == "not_enough_data" for r in rows),
+        "answers": {a: sum(r["answer"] == a for r in rows) for a in ANSWERS
+                    if any(r["answer"] == a for r in rows)},
+        "false_alarms_faulted": sum(int(r["false_alarms"]) for r in faults),
+        "healthy_with_alarm": sum(1 for r in healthy if r["false_alarms"]),
+        "healthy_hours": hours,
+        "false_alarms_per_hour": fa_healthy / hours if hours > 0 else None,
+    }
+
+
+def _shortest(rows: Sequence[Mapping[str, object]], ok: Callable[[Mapping[str, object]], bool]
+              ) -> float | None:
+    """Shortest duration d such that every row of duration >= d satisfies `ok`."""
+    durations = sorted({float(r["duration"]) for r in rows})
+    best = None
+    for d in reversed(durations):
+        if all(ok(r) for r in rows if float(r["duration"]) >= d):
+            best = d
+        else:
+            break
+    return best
+
+
+def _part_summary(rows: Sequence[Mapping[str, object]]) -> dict[str, object]:
+    long = [r for r in rows if float(r["duration"]) >= TARGET_DURATION]
+    short = [r for r in rows if float(r["duration"]) < TARGET_DURATION]
+    long_faults = [r for r in long if r["kind"] != "none"]
+    healthy = [r for r in rows if r["kind"] == "none"]
+    groups: dict[str, dict[str, object]] = {}
+    for key in dict.fromkeys((str(r["controller"]), str(r["trajectory"])) for r in rows):
+        sel = [r for r in rows if (r["controller"], r["trajectory"]) == key]
+        faults = [r for r in sel if r["kind"] != "none"]
+        groups[f"{key[0]} {key[1]}"] = {
+            **_block(sel),
+            "right_60": _rate(sum(bool(r["right"]) for r in faults
+                                  if float(r["duration"]) >= TARGET_DURATION),
+                              sum(1 for r in faults if float(r["duration"]) >= TARGET_DURATION)),
+            "shortest_decided": _shortest(sel, lambda r: r["answer"] != "not_enough_data"),
+            "shortest_right": _shortest(faults, lambda r: bool(r["right"])),
+        }
+    by = {}
+    for name, key in (("duration", lambda r: f"{float(r['duration']):g} s"),
+                      ("controller", lambda r: str(r["controller"])),
+                      ("trajectory", lambda r: str(r["trajectory"])),
+                      ("q_ref", lambda r: "with q_ref" if r["q_ref"] else "no q_ref"),
+                      ("fault", lambda r: "healthy" if r["kind"] == "none"
+                       else f"{r['kind']} {r['parameter']}")):
+        labels = list(dict.fromkeys(key(r) for r in rows))
+        if name == "duration":
+            labels.sort(key=lambda s: float(s.split()[0]))
+        by[name] = {lab: _block([r for r in rows if key(r) == lab]) for lab in labels}
+    return {
+        "all": _block(rows),
+        "targets": {
+            "right_60": _rate(sum(bool(r["right"]) for r in long_faults), len(long_faults)),
+            "clean_60": _rate(sum(bool(r["clean"]) for r in long_faults), len(long_faults)),
+            "faulted_60": len(long_faults),
+            "healthy_with_alarm": sum(1 for r in healthy if r["false_alarms"]),
+            "healthy": len(healthy),
+            "short": len(short),
+            "short_not_enough_data": sum(r["answer"] == "not_enough_data" for r in short),
+            "short_wrong_alarms": sum(
+                1 for r in short if r["answer"] == "alarm" and not r["clean"]),
+            "wrong_alarms_any_length": sum(
+                1 for r in rows if r["answer"] == "alarm" and not r["clean"]),
+        },
+        "groups": groups,
+        "by": by,
+        "failures_60": [
+            {"name": r["name"], "file": r.get("file", ""), "failure": r.get("failure") or
+             _failure(r), "statuses": r["statuses"]}
+            for r in long if not (r["clean"] if r["kind"] != "none" else not r["false_alarms"])
+        ],
+    }
+
+
+def summarize_recordings(rows: Sequence[Mapping[str, object]],
+                         spec: RecordingCampaignSpec) -> dict[str, object]:
+    """The campaign's figures per part (``tuning``, ``held_out``) as a JSON-ready dict."""
+    parts = {p: _part_summary([r for r in rows if r["part"] == p])
+             for p in PARTS if any(r["part"] == p for r in rows)}
+    return {
+        "campaign": {**spec.to_dict(), "recordings": len(rows),
+                     "onset_tolerance": dict(ONSET_TOLERANCE),
+                     "target_duration": TARGET_DURATION,
+                     "machine_config": spec.machine_config()},
+        "parts": parts,
+    }
+
+
+def write_recordings_campaign(result: RecordingCampaignResult) -> tuple[Path, ...]:
+    """runs.csv, runs.parquet, alarms.json and summary.json into the campaign folder."""
+    out = result.out_dir
+    df = result.to_frame()
+    paths = []
+    for name, write in (("runs.csv", lambda p: df.to_csv(p, index=False)),
+                        ("runs.parquet", lambda p: df.to_parquet(p, index=False))):
+        path = out / name
+        tmp = path.with_name(path.name + ".tmp")
+        write(tmp)
+        tmp.replace(path)
+        paths.append(path)
+    alarms = out / "alarms.json"
+    alarms.write_text(dumps({str(r["name"]): r["alarms"] for r in result.rows}))
+    paths.append(alarms)
+    summary = out / "summary.json"
+    doc = {**result.summary, "files": [str(p) for p in [*paths, summary]]}
+    tmp = summary.with_name(summary.name + ".tmp")
+    tmp.write_text(dumps(doc))
+    tmp.replace(summary)
+    paths.append(summary)
+    return tuple(paths)
+
+
+# -- text ------------------------------------------------------------------------------------
+def _pct(x: object) -> str:
+    return "-" if x is None else f"{100.0 * float(x):.0f} %"
+
+
+def _sec(x: object) -> str:
+    return "-" if x is None else f"{float(x):g} s"
+
+
+def recordings_summary_text(summary: Mapping[str, object]) -> str:
+    """The terminal tables of a recordings campaign (one block per part)."""
+    c = summary["campaign"]
+    lines = [
+        f"Recordings campaign: {c['recordings']} single recordings (seed {c['seed']}), "
+        "each analysed by `analyze` at its defaults"
+        + (" with the machine's spatial frequency" if c["spatial_frequency"] else "") + ".",
+        f"Right = the first alarm after the onset names the axis, parameter and kind, onset "
+        f"within {c['onset_tolerance']['break']:g} s (break) / "
+        f"{c['onset_tolerance']['wear']:g} s (wear); every other alarm is a false alarm.",
+    ]
+    for part, s in summary["parts"].items():
+        t = s["targets"]
+        a = s["all"]
+        lines += [
+            "",
+            f"== part {part}: {a['n']} recordings ({a['faulted']} faulted, {a['healthy']} "
+            "healthy) ==",
+            f"Targets (>= {c['target_duration']:g} s): right {_pct(t['right_60'])} of "
+            f"{t['faulted_60']} faulted (right and no other alarm: {_pct(t['clean_60'])}); "
+            f"healthy recordings with an alarm: {t['healthy_with_alarm']} of {t['healthy']}; "
+            f"recordings < {c['target_duration']:g} s: {t['short_not_enough_data']} of "
+            f"{t['short']} 'not enough data', {t['short_wrong_alarms']} wrong alarm(s).",
+            "",
+            f"{'controller trajectory':28s} {'n':>3s} {'det':>5s} {'right':>6s} {'r>=60':>6s} "
+            f"{'kind':>5s} {'axis':>5s} {'par':>5s} {'|dt0|':>6s} {'FA/h':>6s} {'nodata':>6s} "
+            f"{'decides':>8s} {'right':>6s}",
+        ]
+        rows = list(s["groups"].items()) + [("all", {**a, "right_60": t["right_60"],
+                                                     "shortest_decided": None,
+                                                     "shortest_right": None})]
+        for name, g in rows:
+            fa = "-" if g["false_alarms_per_hour"] is None else f"{g['false_alarms_per_hour']:.1f}"
+            lines.append(
+                f"{name:28s} {g['n']:3d} {_pct(g['detected']):>5s} {_pct(g['right']):>6s} "
+                f"{_pct(g['right_60']):>6s} {_pct(g['kind']):>5s} {_pct(g['axis']):>5s} "
+                f"{_pct(g['parameter']):>5s} {_sec(g['median_abs_onset_error']):>6s} {fa:>6s} "
+                f"{g['not_enough_data']:6d} {_sec(g['shortest_decided']):>8s} "
+                f"{_sec(g['shortest_right']):>6s}")
+        lines.append("(det, kind, axis, par: of the faulted / detected recordings; |dt0|: median "
+                     "onset error; FA/h: false alarms per hour on the healthy ones; decides / "
+                     "right: shortest duration from which on every recording got a decision / "
+                     "every faulted one was right)")
+        lines.append("")
+        lines.append(f"{'by':28s} {'n':>3s} {'det':>5s} {'right':>6s} {'nodata':>6s} "
+                     f"{'healthy w/ alarm':>16s}")
+        for name in ("duration", "q_ref", "fault"):
+            for label, g in s["by"][name].items():
+                lines.append(f"{label:28s} {g['n']:3d} {_pct(g['detected']):>5s} "
+                             f"{_pct(g['right']):>6s} {g['not_enough_data']:6d} "
+                             f"{g['healthy_with_alarm']:>10d} of {g['healthy']:<3d}")
+        if s["failures_60"]:
+            lines.append("")
+            lines.append(f"Not right or with a false alarm (>= {c['target_duration']:g} s):")
+            for f in s["failures_60"]:
+                lines.append(f"  {f['name']}: {f['failure']} [{f['statuses']}]")
+    return "\n".join(lines)
+
+
+__all__ = [
+    "ALL_CONTROLLERS",
+    "ANSWERS",
+    "ONSET_TOLERANCE",
+    "TARGET_DURATION",
+    "RecordingCampaignResult",
+    "RecordingCampaignSpec",
+    "recordings_campaign_from_mapping",
+    "recordings_summary_text",
+    "run_recordings_campaign",
+    "score_recording",
+    "summarize_recordings",
+    "write_recordings_campaign",
+]
