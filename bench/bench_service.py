@@ -16,8 +16,12 @@ PostgreSQL in a throwaway cluster started by ``tests/_pg.py`` where one can be s
    before the clock starts, so the clients' cost is the HTTP exchange only.
    Reported: samples ingested per second (accepted samples / wall time from the first
    post to the last answer) and the p50 / p99 latency of the health requests made
-   while ingestion ran; repeated `--repeats` times (default 3) on fresh machines of the
-   same server, medians reported.
+   while ingestion ran; then, for comparison, the machine-health latency of the same
+   clients for 2 s without ingestion (the read path alone). Repeated `--repeats` times
+   (default 3) on fresh machines of the same server, medians reported. The server runs
+   ``--workers`` processes (default: the usable cores). SQLite is the default store
+   (WAL, ``synchronous=FULL``: one fsync per batch); the PostgreSQL cluster is
+   restarted with ``fsync=on`` (``--pg-fsync off`` keeps tests/_pg.py's fast setting).
 3. ``analyze`` (:func:`api.analysis.analyze`, as ``torquewatch analyze`` runs it) on
    the same samples: one Parquet recording per machine holding exactly the samples its
    client posted, analysed by a pool of as many processes as usable cores (analyze
@@ -27,6 +31,8 @@ PostgreSQL in a throwaway cluster started by ``tests/_pg.py`` where one can be s
 Bounded: at most `--batches` batches per client, and every client stops at
 `--time-limit` seconds (default 120 s) even if the batches are not all posted; the
 servers and the PostgreSQL cluster are stopped at the end (also on error or Ctrl-C).
+The load average is printed at the start and the end: on a shared machine the figures
+are only as good as the cores the benchmark got.
 
 Run: ``python bench/bench_service.py`` (``--repeats 1 --batches 10`` for a quick look;
 ``--stores sqlite`` to skip PostgreSQL).
@@ -205,6 +211,59 @@ def register(base: str, key: str, ids: Sequence[str]) -> None:
             raise RuntimeError(msg)
 
 
+def _health_client(host: str, port: int, key: str, ids: Sequence[str], seed: int,
+                   start: threading.Barrier, stop: threading.Event, lat_machine: list[float],
+                   lat_fleet: list[float], errors: list[str], lock: threading.Lock) -> None:
+    """GET the health of random machines back to back, every fifth the fleet's, until
+    `stop`; latencies [s] appended to `lat_machine` and `lat_fleet`."""
+    rng = random.Random(seed)
+    conn = http.client.HTTPConnection(host, port, timeout=60)
+    hdrs = _headers(key, None)
+    start.wait()
+    k = 0
+    try:
+        while not stop.is_set():
+            fleet = k % 5 == 4
+            path = "/v1/health" if fleet else f"/v1/machines/{rng.choice(ids)}/health"
+            t0 = time.perf_counter()
+            conn.request("GET", path, headers=hdrs)
+            res = conn.getresponse()
+            res.read()
+            dt = time.perf_counter() - t0
+            if res.status != 200:
+                with lock:
+                    errors.append(f"{path}: HTTP {res.status}")
+                break
+            (lat_fleet if fleet else lat_machine).append(dt)
+            k += 1
+    finally:
+        conn.close()
+
+
+def idle_health(base: str, key: str, ids: Sequence[str], *, clients: int, seconds: float,
+                seed: int) -> dict[str, object]:
+    """Health latency with no ingestion running (the read path alone)."""
+    host, port_text = base.split(":")
+    start = threading.Barrier(clients + 1)
+    stop = threading.Event()
+    lat_machine: list[float] = []
+    lat_fleet: list[float] = []
+    errors: list[str] = []
+    lock = threading.Lock()
+    threads = [threading.Thread(target=_health_client, args=(
+        host, int(port_text), key, ids, seed + j, start, stop, lat_machine, lat_fleet, errors,
+        lock)) for j in range(clients)]
+    for th in threads:
+        th.start()
+    start.wait()
+    time.sleep(seconds)
+    stop.set()
+    for th in threads:
+        th.join()
+    return {"idle_p50": _quantile(lat_machine, 0.50), "idle_p99": _quantile(lat_machine, 0.99),
+            "idle_n": len(lat_machine), "errors": errors}
+
+
 def run_load(base: str, key: str, ids: Sequence[str], bodies: Sequence[bytes], *,
              batch_size: int, health_clients: int, time_limit: float,
              seed: int) -> dict[str, object]:
@@ -242,32 +301,10 @@ def run_load(base: str, key: str, ids: Sequence[str], bodies: Sequence[bytes], *
             t_done[i] = time.perf_counter()
             conn.close()
 
-    def health(j: int) -> None:
-        rng = random.Random(seed + j)
-        conn = http.client.HTTPConnection(host, port, timeout=60)
-        hdrs = _headers(key, None)
-        start.wait()
-        k = 0
-        try:
-            while not stop_health.is_set():
-                fleet = k % 5 == 4
-                path = "/v1/health" if fleet else f"/v1/machines/{rng.choice(ids)}/health"
-                t0 = time.perf_counter()
-                conn.request("GET", path, headers=hdrs)
-                res = conn.getresponse()
-                res.read()
-                dt = time.perf_counter() - t0
-                if res.status != 200:
-                    with lock:
-                        errors.append(f"{path}: HTTP {res.status}")
-                    break
-                (lat_fleet if fleet else lat_machine).append(dt)
-                k += 1
-        finally:
-            conn.close()
-
     threads = [threading.Thread(target=ingest, args=(i,)) for i in range(len(ids))]
-    threads += [threading.Thread(target=health, args=(j,)) for j in range(health_clients)]
+    threads += [threading.Thread(target=_health_client, args=(
+        host, port, key, ids, seed + j, start, stop_health, lat_machine, lat_fleet, errors,
+        lock)) for j in range(health_clients)]
     for th in threads:
         th.start()
     t_start[0] = time.perf_counter()
@@ -312,12 +349,19 @@ def bench_store(name: str, store_args: Sequence[str], bodies: Sequence[bytes],
             res = run_load(base, key, ids, bodies[: args.batches],
                            batch_size=args.batch_size, health_clients=args.health_clients,
                            time_limit=args.time_limit, seed=r)
+            # The same machines, now holding their estimates and alarms, without ingestion.
+            idle = idle_health(base, key, ids, clients=max(1, args.health_clients),
+                               seconds=2.0, seed=r)
+            res["errors"] += idle.pop("errors")
+            res.update(idle)
             rounds.append(res)
             print(f"  {name} round {r + 1}: {res['samples']:,} samples in {res['wall']:.2f} s"
                   f" = {res['rate']:,.0f} samples/s; machine health p50 "
                   f"{res['health_p50'] * 1e3:.1f} ms, p99 {res['health_p99'] * 1e3:.1f} ms "
                   f"(n = {res['health_n']}); fleet health p50 {res['fleet_p50'] * 1e3:.1f} ms,"
-                  f" p99 {res['fleet_p99'] * 1e3:.1f} ms (n = {res['fleet_n']})", flush=True)
+                  f" p99 {res['fleet_p99'] * 1e3:.1f} ms (n = {res['fleet_n']}); machine health"
+                  f" without ingestion p50 {res['idle_p50'] * 1e3:.1f} ms, p99 "
+                  f"{res['idle_p99'] * 1e3:.1f} ms (n = {res['idle_n']})", flush=True)
             for e in res["errors"][:5]:
                 print(f"    error: {e}", flush=True)
     return rounds
@@ -414,6 +458,7 @@ def main(argv: list[str] | None = None) -> int:
     if not 1 <= args.batches <= 1000 or not 1 <= args.batch_size <= 100_000:
         parser.error("--batches must be in 1..1000 and --batch-size in 1..100000")
 
+    load0 = os.getloadavg()[0]
     n = args.batches * args.batch_size
     cols = synthesize(n, seed=2024)
     bodies = batch_bodies(cols, args.batch_size)
@@ -442,15 +487,20 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  analyze on the same samples ({args.machines} recordings of {n:,} samples, "
           f"{_cores()} processes; median of {len(walls)}): {statistics.median(walls):.2f} s ="
           f" {analyze_rate:,.0f} samples/s")
+    print(f"  load average (1 min) at the start {load0:.1f}, at the end {os.getloadavg()[0]:.1f}"
+          f" on {_cores()} cores (the machine may be shared)")
     print()
-    print("store       samples/s (median)   machine health p50 / p99   fleet p50 / p99"
-          "   service / analyze")
+    print(f"medians of {args.repeats} round(s); latencies p50 / p99 [ms]")
+    print("store        samples/s  service/analyze  machine health  fleet health"
+          "  health, no ingestion")
     for store, rounds in summary.items():
         rate = _median(rounds, "rate")
-        print(f"{store:<11} {rate:>18,.0f}   {_median(rounds, 'health_p50') * 1e3:>8.1f} / "
-              f"{_median(rounds, 'health_p99') * 1e3:.1f} ms   "
-              f"{_median(rounds, 'fleet_p50') * 1e3:>6.1f} / "
-              f"{_median(rounds, 'fleet_p99') * 1e3:.1f} ms   {rate / analyze_rate:>10.2f}")
+        ms = {k: _median(rounds, k) * 1e3 for k in ("health_p50", "health_p99", "fleet_p50",
+                                                    "fleet_p99", "idle_p50", "idle_p99")}
+        print(f"{store:<11} {rate:>10,.0f}  {rate / analyze_rate:>15.2f}  "
+              f"{ms['health_p50']:>6.1f} / {ms['health_p99']:<5.1f}"
+              f"  {ms['fleet_p50']:>5.1f} / {ms['fleet_p99']:<5.1f}"
+              f"  {ms['idle_p50']:>8.1f} / {ms['idle_p99']:.1f}")
     return 0
 
 
