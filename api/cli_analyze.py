@@ -148,6 +148,9 @@ def summary_text(report: object) -> str:
         f"{hist['n_estimates']} estimates (windows of {window:g} s), ordered "
         f"{_ORDERING.get(hist['ordering'], hist['ordering'])}.",
     ]
+    chosen = doc["settings"].get("chosen") or {}
+    if chosen.get("window", {}).get("reason"):
+        lines.append(f"Window {window:.3g} s: {chosen['window']['reason']}.")
     first, last = Path(base["runs"][0]).name, Path(base["run_end"]).name
     span = first if first == last else f"{first} .. {last}"
     lines.append(f"Baseline: the first {base['n_estimates']} estimates ({span}, until "
@@ -160,6 +163,13 @@ def summary_text(report: object) -> str:
     for axis, health in doc["health"].items():
         lines.append(f"axis {axis}: {str(health['status']).upper()}"
                      + (f" ({health['reason']})" if health.get("reason") else ""))
+        mc = health.get("model_check") or {}
+        if mc and not mc.get("fits", True):
+            lines.append(f"  model check: relative force error {mc['relative_error']:.3f}, "
+                         f"structured {mc['structured_error']:.3f}; {mc.get('advice', '')}")
+        if health.get("t_trusted") is not None:
+            lines.append(f"  latest trusted estimate at t = {_time(health['t_trusted'])}"
+                         + (" (stale)" if health.get("stale") else ""))
         for parameter, ph in health.get("parameters", {}).items():
             tr = trends.get(axis, {}).get(parameter, {})
             unit = tr.get("unit") or ""

@@ -21,6 +21,20 @@ Prints measured figures only (no assertions):
    parallel speed-up (the results are identical; the tests check that).
 
 Run: ``python bench/bench_analyze.py`` (``--hours 0.1 --repeats 1`` for a quick look).
+
+Two more measurements, for the defaults of issue 7 (each alone, with its flag):
+
+* ``--model-check``: 60-s healthy simulated recordings of the XY-table (0.5 N force
+  noise, 1 um encoder) under 4 controllers (PID and PD with nominal feed-forward,
+  plain PD, the adaptive controller) on 4 trajectories (circle, circle at varying
+  speed, point-to-point with dwell, multi-sine), seed 11: per recording the alarms,
+  statuses and the model-check figures (relative and structured force error, least
+  theta / std) of api.model_check; the largest of them set its thresholds.
+* ``--shortest``: the shortest recording analyze decides on at its defaults. PID with
+  feed-forward on the four trajectories, one healthy run and one with the Coulomb
+  friction of x up by half at t = 20 s, each cut to T = 15 ... 60 s: per T the
+  statuses, the chosen window and baseline, and the alarm (right axis and parameter,
+  onset error).
 """
 
 from __future__ import annotations
@@ -156,7 +170,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, help=argparse.SUPPRESS)
     parser.add_argument("--workers", type=int, help=argparse.SUPPRESS)
     parser.add_argument("--traced", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--model-check", action="store_true",
+                        help="model-check figures on healthy simulated recordings")
+    parser.add_argument("--shortest", action="store_true",
+                        help="shortest recording analyze decides on at its defaults")
     args = parser.parse_args(argv)
+    if args.model_check:
+        return model_check_figures()
+    if args.shortest:
+        return shortest_figures()
     if args.measure is not None:  # child process: one measured analysis
         if args.traced:
             tracemalloc.start()
@@ -216,6 +238,95 @@ def main(argv: list[str] | None = None) -> int:
                       f"(largest of the process and its workers)")
                 if workers == cores:
                     break
+    return 0
+
+
+def _noisy_plant():
+    from plant.model import xy_table
+
+    return xy_table(force_noise_x=0.5, force_noise_y=0.5, encoder_resolution_x=1e-6,
+                    encoder_resolution_y=1e-6)
+
+
+def _trajectories() -> dict[str, object]:
+    from plant.trajectories import Circle, MultiSine, PointToPoint, VaryingCircle
+
+    return {"circle": Circle(), "varying_circle": VaryingCircle(), "p2p": PointToPoint(),
+            "multisine": MultiSine()}
+
+
+def _write(res, k: int, path: Path, t_max: float | None = None) -> Path:
+    from plant.recording import Samples, write_recording
+
+    s = res.to_samples(k)
+    keep = np.ones(s.t.size, dtype=bool) if t_max is None else s.t < t_max
+    write_recording(Samples(t=s.t[keep], q=s.q[keep], f=s.f[keep], axis_names=s.axis_names),
+                    path)
+    return path
+
+
+def model_check_figures() -> int:
+    """Healthy recordings across controllers and trajectories: alarms, model check."""
+    from api.analysis import analyze
+    from api.scenario import ControllerConfig, Scenario, run_scenario
+
+    worst = {"relative_error": (0.0, ""), "structured_error": (0.0, ""), "z": (np.inf, "")}
+    n_alarms = 0
+    with tempfile.TemporaryDirectory(prefix="bench_mc_") as tmp:
+        for ctl in ("pid", "pd_ff", "pd", "adaptive"):
+            for name, trajectory in _trajectories().items():
+                sc = Scenario(plant=_noisy_plant(), trajectory=trajectory,
+                              controller=ControllerConfig(kind=ctl), duration=60.0, seed=11)
+                res = run_scenario(sc, faults_per_run=((),))
+                r = analyze([_write(res, 0, Path(tmp) / f"{ctl}_{name}.parquet")], workers=1)
+                n_alarms += len(r.alarms)
+                figs = []
+                for axis, h in r.health.items():
+                    mc = h["model_check"]
+                    for key in ("relative_error", "structured_error"):
+                        if mc[key] > worst[key][0]:
+                            worst[key] = (mc[key], f"{ctl} {name} {axis}")
+                    figs.append(f"{axis}: e {mc['relative_error']:.3f} s "
+                                f"{mc['structured_error']:.3f}")
+                run = r.runs[0]
+                z = run.theta / run.std
+                k = int(np.argmin(z))
+                if z[k] < worst["z"][0]:
+                    worst["z"] = (float(z[k]), f"{ctl} {name} {run.labels[k]}")
+                print(f"{ctl:8s} {name:15s} alarms {len(r.alarms)} status {r.status} "
+                      f"window {r.config.window:.3g} s; " + "; ".join(figs), flush=True)
+    print(f"alarms in all: {n_alarms}; largest relative error {worst['relative_error'][0]:.3f} "
+          f"({worst['relative_error'][1]}), largest structured error "
+          f"{worst['structured_error'][0]:.3f} ({worst['structured_error'][1]}), least "
+          f"theta/std {worst['z'][0]:.1f} ({worst['z'][1]})")
+    return 0
+
+
+def shortest_figures() -> int:
+    """Healthy and Coulomb-break recordings cut to T seconds, analysed at the defaults."""
+    from api.analysis import analyze
+    from api.scenario import ControllerConfig, Scenario, run_scenario
+    from plant.faults import AbruptFault
+
+    onset = 20.0
+    fault = (AbruptFault(axis="x", parameter="coulomb", t_start=onset, factor=1.5),)
+    with tempfile.TemporaryDirectory(prefix="bench_short_") as tmp:
+        for name, trajectory in _trajectories().items():
+            sc = Scenario(plant=_noisy_plant(), trajectory=trajectory,
+                          controller=ControllerConfig(kind="pid"), duration=60.0, seed=13)
+            res = run_scenario(sc, faults_per_run=((), fault))
+            for t_max in (15.0, 20.0, 25.0, 30.0, 40.0, 60.0):
+                out = []
+                for k, label in ((0, "healthy"), (1, "break")):
+                    path = _write(res, k, Path(tmp) / f"{name}_{k}_{t_max:g}.parquet", t_max)
+                    r = analyze([path], workers=1)
+                    alarm = "; ".join(
+                        f"{a['kind']} {a['parameter']}_{a['axis']} onset "
+                        f"{a['onset'] - onset:+.1f} s" for a in r.alarms) or "no alarm"
+                    out.append(f"{label}: {r.status} {alarm}")
+                chosen = r.chosen
+                print(f"{name:15s} T = {t_max:4.0f} s window {r.config.window:.3g} s baseline "
+                      f"{chosen['baseline']['duration']:.3g} s | " + " | ".join(out), flush=True)
     return 0
 
 

@@ -158,3 +158,17 @@ def test_analyze_through_the_main_cli(history, config, tmp_path, capsys) -> None
     _check_break(json.loads(captured.out))
     code = main(["analyze", str(tmp_path / "nope"), "--out", str(tmp_path / "r2")])
     assert code == 2 and "nope: no such file or folder" in capsys.readouterr().err
+
+
+def test_summary_at_defaults_says_the_chosen_window(history, tmp_path, capsys) -> None:
+    code = analyze_main(["analyze", str(history), "--out", str(tmp_path / "r"), "--workers",
+                         "1", "--no-plots"])
+    text = capsys.readouterr().out
+    assert code == 0
+    # the window follows from the data, with its reason; health says its trusted time
+    assert "Window " in text and "excited estimates" in text
+    assert "latest trusted estimate at t = " in text
+    doc = json.loads((tmp_path / "r" / "report.json").read_text())
+    assert doc["settings"]["identification"]["window"] == doc["settings"]["chosen"][
+        "window"]["value"]
+    _check_break(doc)
