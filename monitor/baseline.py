@@ -9,8 +9,9 @@ exactly as the monitor does, and fits per monitored channel
 * a :class:`~monitor.cusum.CusumDesign` from the settings' smallest change and
   false-alarm rate, the rate shared by all calibrated channels.
 
-A channel with too few excited samples in the baseline stays uncalibrated: it is
-reported as insufficient_excitation and never raises alarms. The nominal sample
+A channel with too few excited samples in the baseline stays uncalibrated: its health
+is ``not_enough_baseline`` (with the seconds of excited baseline it lacked,
+:attr:`Baseline.needed`) and it never raises alarms. The nominal sample
 period is the median spacing of the monitored (binned) samples within runs.
 """
 

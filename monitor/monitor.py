@@ -11,13 +11,24 @@ Data path, per monitored channel (see :mod:`monitor.channels`):
 3. then every monitored sample updates the channel's :class:`~monitor.cusum.Cusum`
    (prewhitened, two-sided) and :class:`~monitor.trend.LocalTrend`; a gated bin
    leaves both untouched, restarts the prewhitening at the next valid sample, and
-   reports the parameter as insufficient_excitation (it neither raises nor clears);
-4. a CUSUM alarm opens an :class:`~monitor.alarm.Alarm` (or updates the active one
-   with the same axis, parameter and direction); the kind comes from the step/ramp
-   likelihood ratio over the channel's recent window (:mod:`monitor.classify`);
-5. an active alarm clears when a CUSUM for the return to the baseline crosses the
-   same threshold: for an upward alarm g_r = max(0, g_r + k - z) (down: + k + z),
-   i.e. the mean is significantly back below half the designed change.
+   marks the parameter not excited since the stretch began (it neither raises nor
+   clears; health keeps the last trusted status for up to ``stale_after``,
+   :mod:`monitor.health`);
+4. a CUSUM detection is assessed over the channel's recent window: the kind from the
+   step/ramp likelihood ratio (:mod:`monitor.classify`), the values before and after
+   with their intervals. It opens a change record only if the change, with its
+   interval, reaches the smallest change and the level after has left the baseline
+   in the detection's direction (:func:`monitor._book.reaches_min_change`); a repeat
+   detection updates the active record of the same axis, parameter and direction;
+5. the records of one axis whose onsets fall within the estimates' correlation time
+   of each other are one event and one :class:`~monitor.alarm.Alarm`: named after the
+   record with the largest standardized change |magnitude| / sigma_lr, the others in
+   ``side_effects`` (:class:`monitor._book.AlarmBook`);
+6. an active record clears when a CUSUM for the return to the baseline crosses the
+   same threshold, g_r = max(0, g_r + k - z) for an upward change (down: + k + z),
+   and the mean of the values since g_r left zero is back within half the designed
+   change of the baseline mean (a burst of innovations alone does not clear); the
+   alarm clears when all records of its event have.
 
 The whole state (baseline, detectors, trends, windows, alarms, pending bin)
 serializes to JSON with a format version (:meth:`Monitor.to_json`); a run split by a
@@ -74,8 +85,9 @@ class Diagnosis:
     ----------
     key, axis, parameter : str
     kind : FaultKind
-        insufficient_excitation (gated sample or no baseline), break / wear (an
-        active alarm), else none.
+        insufficient_excitation (gated sample or no baseline; a per-sample kind, not
+        a health status), break / wear (an active alarm names this parameter), else
+        none.
     ready : bool
         Detector running (baseline known).
     value : float

@@ -98,6 +98,7 @@ def test_every_alarm_reaches_min_change_with_its_interval(y_baseline):
 
 
 # -- a Coulomb step with the estimator's transient on viscous and periodic -------------
+@pytest.mark.slow
 def test_one_event_of_one_axis_is_one_alarm_with_side_effects(xy_labels, xy_nominal,
                                                               xy_baseline, make_estimates):
     t = np.arange(0.0, 60.0, 0.01)
@@ -130,6 +131,7 @@ def test_one_event_of_one_axis_is_one_alarm_with_side_effects(xy_labels, xy_nomi
         assert [_strip(b) for b in mon.alarms] == [_strip(b) for b in res.alarms]
 
 
+@pytest.mark.slow
 def test_an_alarm_is_acknowledged_by_its_stable_id(xy_labels, xy_nominal, xy_baseline,
                                                    make_estimates):
     t = np.arange(0.0, 45.0, 0.01)
@@ -219,3 +221,25 @@ def test_a_version_1_state_still_loads(xy_labels, xy_nominal, xy_baseline, make_
     assert resumed.alarms[0].parameter == "coulomb" and resumed.alarms[0].side_effects == ()
     resumed.update(40.0, x[-1])
     assert resumed.to_dict()["version"] == 2
+
+
+@pytest.mark.slow
+def test_resume_in_the_middle_of_an_event_is_exact(xy_labels, xy_nominal, xy_baseline,
+                                                   make_estimates):
+    t = np.arange(0.0, 45.0, 0.01)
+    truth = np.tile(xy_nominal, (t.size, 1))
+    truth[t >= 30.0, 1] *= 1.3
+    x = make_estimates(np.random.default_rng(0), t, truth)
+    after = t >= 30.0
+    x[after, 3] -= 4.0 * np.exp(-(t[after] - 30.0) / 3.0)
+    straight = Monitor(xy_labels, baseline=xy_baseline)
+    resumed = Monitor(xy_labels, baseline=xy_baseline)
+    for i in range(t.size):
+        if i in (3055, 3190):            # between the detections of one event
+            resumed = Monitor.from_json(resumed.to_json())
+            assert resumed.alarms == straight.alarms
+        straight.update(t[i], x[i])
+        resumed.update(t[i], x[i])
+    assert len(straight.alarms) == 1 and straight.alarms[0].side_effects
+    assert resumed.alarms == straight.alarms and resumed.to_json() == straight.to_json()
+    assert resumed.health() == straight.health()
