@@ -762,16 +762,26 @@ class _Layout:
         return out
 
 
+#: A column whose diag(R) is below this fraction of the largest is numerically absent.
+_ABSENT_RELATIVE = 1e-24
+#: ... or below this absolute value [unit^2 of the column].
+_ABSENT_FLOOR = 1e-150
+
+
 def _normal_solve(
     r_mat: FloatArray, r_vec: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """theta = R^-1 r, R^-1 and the mask of present columns, on the unit-diagonal scale.
 
     C = D R D with D = diag(R)^-1/2 (plus a 1e-12 ridge); a column that is all zero
-    (diag 0) gets theta = 0.
+    gets theta = 0, and so does a column numerically absent: its diag below 1e-24 of the
+    largest one (a motion fading out before a stop leaves columns of 1e-12 of their
+    size, whose 1 / sqrt(diag) scaling would overflow R^-1) or below 1e-150 (then D^2
+    times the ridge's 1e12 stays far from overflow).
     """
     diag = np.diagonal(r_mat, axis1=-2, axis2=-1)
-    present = diag > 0
+    floor = np.maximum(_ABSENT_RELATIVE * diag.max(axis=-1, keepdims=True), _ABSENT_FLOOR)
+    present = diag > floor
     scale = np.where(present, 1.0 / np.sqrt(np.where(present, diag, 1.0)), 0.0)
     p = r_mat.shape[-1]
     eye = np.eye(p)
