@@ -229,18 +229,19 @@ def test_dashboard_shows_the_break_and_acknowledges_it(tmp_path: Path) -> None:
         sys.path.pop(0)
 
     data = tmp_path / "data"
-    # The simulation (numpy, a few seconds) overlaps the start of the processes.
-    with concurrent.futures.ThreadPoolExecutor(1) as pool:
-        simulated = pool.submit(break_recording)
-        admin = _create_key(data, "admin")
-        reader = _create_key(data, "read")
-        writer = _create_key(data, "write")
-        stack = contextlib.ExitStack()
-        base = stack.enter_context(_serve(data))
-        d = stack.enter_context(_chromium())
-        samples = simulated.result()
-    with stack, httpx.Client(base_url=base, headers={"Authorization": f"Bearer {admin}"},
-                             timeout=60) as http:
+    # The simulation (numpy, a few seconds) and the processes start side by side; the
+    # admin key first, since its command creates the store.
+    with contextlib.ExitStack() as stack:
+        with concurrent.futures.ThreadPoolExecutor(3) as pool:
+            simulated = pool.submit(break_recording)
+            admin = _create_key(data, "admin")
+            keys = [pool.submit(_create_key, data, role) for role in ("read", "write")]
+            base = stack.enter_context(_serve(data))
+            d = stack.enter_context(_chromium())
+            reader, writer = (k.result() for k in keys)
+            samples = simulated.result()
+        http = stack.enter_context(httpx.Client(
+            base_url=base, headers={"Authorization": f"Bearer {admin}"}, timeout=60))
         r = http.post("/v1/machines", json={"id": MACHINE, "config": BREAK_CONFIG})
         assert r.status_code == 201, r.text
         _post_batches(http, samples, 0.0, T_BEFORE_PAGE)
