@@ -38,8 +38,10 @@ def resources(request: Request) -> Resources:
 def require(role: str) -> Callable[..., str]:
     """Dependency: a valid key with at least `role`; returns the key's role."""
 
-    def check(creds: HTTPAuthorizationCredentials | None = Depends(_bearer),  # noqa: B008
-              res: Resources = Depends(resources)) -> str:  # noqa: B008
+    async def check(creds: HTTPAuthorizationCredentials | None = Depends(_bearer),  # noqa: B008
+                    res: Resources = Depends(resources)) -> str:  # noqa: B008
+        # In the event loop: one indexed lookup (~0.1 ms), no wait for a worker thread
+        # that ingestion may be holding.
         if creds is None or not creds.credentials:
             raise HTTPException(401, "an API key is required: Authorization: Bearer KEY",
                                 headers={"WWW-Authenticate": "Bearer"})

@@ -194,7 +194,7 @@ async def post_estimates(machine: str, request: Request, _: str = _write,
 
 # -- health -------------------------------------------------------------------------------
 @v1.get("/machines/{machine}/health", response_model=MachineHealth, tags=["health"])
-def machine_health(machine: str, _: str = _read, res: Resources = _res) -> Response:
+async def machine_health(machine: str, _: str = _read, res: Resources = _res) -> Response:
     """Health per axis and open alarms (the objects of ``torquewatch analyze --json``)."""
     with res.store.read() as conn:
         row = conn.execute(sa.select(machines.c.health, machines.c.t_last).where(
@@ -206,7 +206,7 @@ def machine_health(machine: str, _: str = _read, res: Resources = _res) -> Respo
 
 
 @v1.get("/health", response_model=FleetHealth, tags=["health"])
-def fleet_health(_: str = _read, res: Resources = _res) -> dict:
+async def fleet_health(_: str = _read, res: Resources = _res) -> dict:
     """The fleet at a glance: one entry per machine and axis."""
     with res.store.read() as conn:
         rows = conn.execute(sa.select(machines.c.id, machines.c.health, machines.c.t_last)

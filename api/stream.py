@@ -452,8 +452,11 @@ class StreamService:
     of the version it wrote, so a steady stream is not reloaded on every batch.
     """
 
-    def __init__(self, store: Store) -> None:
+    def __init__(self, store: Store, *, concurrency: int = 2) -> None:
         self.store = store
+        # Computations at once in this process: they hold the GIL, so more threads only
+        # make every request (health reads too) wait longer for it.
+        self._slots = threading.BoundedSemaphore(concurrency)
         self._cache: dict[str, tuple[int, MachineState, dict[str, str]]] = {}
         self._lock = threading.Lock()
         self._machine_locks: dict[str, threading.Lock] = {}
@@ -521,7 +524,7 @@ class StreamService:
         A refusal computed on a cached state is only given once the version is
         confirmed current (a stale state must not refuse a good batch).
         """
-        with self._mlock(machine):
+        with self._mlock(machine), self._slots:
             for _ in range(_RETRIES):
                 cached = self._cache.pop(machine, None)
                 if cached is None:
