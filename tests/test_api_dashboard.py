@@ -37,6 +37,7 @@ CHROMIUM = Path("/usr/bin/chromium")
 CHROMEDRIVER = Path("/usr/bin/chromedriver")
 SCREENSHOT = ROOT / "torquewatch-out" / "dashboard.png"
 MACHINE = "table-1"
+SILENT = "arm-2"  # registered, never fed
 #: Samples streamed before the page opens (through the break at 63 s and its detection);
 #: the rest arrive while the page is open.
 T_BEFORE_PAGE = 100.0  # [s]
@@ -242,8 +243,9 @@ def test_dashboard_shows_the_break_and_acknowledges_it(tmp_path: Path) -> None:
             samples = simulated.result()
         http = stack.enter_context(httpx.Client(
             base_url=base, headers={"Authorization": f"Bearer {admin}"}, timeout=60))
-        r = http.post("/v1/machines", json={"id": MACHINE, "config": BREAK_CONFIG})
-        assert r.status_code == 201, r.text
+        for mid in (MACHINE, SILENT):
+            r = http.post("/v1/machines", json={"id": mid, "config": BREAK_CONFIG})
+            assert r.status_code == 201, r.text
         _post_batches(http, samples, 0.0, T_BEFORE_PAGE)
         (uid,) = [a["uid"] for a in http.get("/v1/alarms").json()
                   if a["axis"] == "y" and a["parameter"] == "coulomb"]
@@ -284,6 +286,10 @@ def test_dashboard_shows_the_break_and_acknowledges_it(tmp_path: Path) -> None:
                                                 '[data-axis="x"]')
         assert row_x.get_attribute("data-status") == "healthy"
         assert "break" in d.find_element(*row_y).text
+        # A machine registered but not fed yet has its row too.
+        silent = d.find_element(By.CSS_SELECTOR, f'#fleet tr[data-machine="{SILENT}"]')
+        assert silent.get_attribute("data-status") == "no_data"
+        assert "no data yet" in silent.text
         assert d.execute_script("return sessionStorage.getItem('torquewatch.apiKey')") == reader
 
         # The machine's trends: coulomb_y with its baseline and the alarm's onset.
@@ -324,6 +330,14 @@ def test_dashboard_shows_the_break_and_acknowledges_it(tmp_path: Path) -> None:
         assert http.get(f"/v1/alarms/{uid}").json()["status"] == "acknowledged"
         # Acknowledged, not cleared: the axis still reports the break.
         assert d.find_element(*row_y).get_attribute("data-status") == "break"
+
+        # Another machine and back: its charts are drawn again.
+        click((By.LINK_TEXT, SILENT))
+        wait.until(lambda _: d.find_element(By.ID, "machine-title").text == f"Machine {SILENT}")
+        assert d.find_elements(By.CSS_SELECTOR, "#charts figure") == []
+        click((By.LINK_TEXT, MACHINE))
+        wait.until(lambda _: d.find_elements(By.CSS_SELECTOR,
+                                             'figure[data-parameter="coulomb_y"] svg'))
 
         # Samples arriving while the page is open extend the plots (3-s polling).
         t_shown = float(d.find_element(*fig).get_attribute("data-t-last"))

@@ -33,6 +33,7 @@
     model_mismatch: "model mismatch",
     not_modelled: "not modelled",
     insufficient_excitation: "not excited",
+    no_data: "no data yet",
   };
 
   const state = {
@@ -646,6 +647,7 @@
     if (charts.dataset.machine !== id) {
       charts.replaceChildren();
       charts.dataset.machine = id;
+      state.rendered.charts.clear();
     }
     const wanted = new Set();
     const series = await Promise.all(specs.map(async (s) => {
@@ -702,9 +704,10 @@
   async function refresh() {
     if (!state.key) return;
     try {
-      const [fleet, alarmDoc] = await Promise.all([
+      const [fleet, alarmDoc, machineDoc] = await Promise.all([
         api("GET", "/v1/health"),
         api("GET", "/v1/alarms"),
+        api("GET", "/v1/machines"),
       ]);
       const alarms = asList(alarmDoc, "alarms", "items")
         .filter((a) => a.status !== "cleared")
@@ -713,7 +716,17 @@
       await Promise.all([...new Set(alarms.map((a) => a.machine).filter(Boolean))]
         .map((id) => machineConfig(id)));
       $("content").hidden = false;
-      renderFleet(fleetRows(fleet));
+      // A registered machine with no axis reported yet has no fleet entry: one row for it.
+      const rows = fleetRows(fleet);
+      for (const m of asList(machineDoc, "machines", "items")) {
+        const mid = String(m.id ?? m.machine);
+        if (!rows.some((r) => r.machine === mid)) {
+          rows.push({ machine: mid, axis: "", status: "no_data", t_last: null, stale: false,
+            open: 0, detail: "registered; no samples or estimates received yet" });
+        }
+      }
+      rows.sort((a, b) => a.machine.localeCompare(b.machine) || a.axis.localeCompare(b.axis));
+      renderFleet(rows);
       renderAlarms(alarms);
       await renderMachine(state.selected);
       if ($("message").dataset.source === "read") clearMessage();
