@@ -39,7 +39,8 @@ The answer of a recording is
   ``insufficient_excitation`` counts here too);
 * else ``no_model``: an axis is ``model_mismatch`` or ``not_modelled``;
 * else ``not_excited``: an axis is ``not_excited``;
-* else ``healthy``.
+* else ``healthy``;
+* ``error``: analyze failed on the recording (counted apart, never as an answer).
 
 Alarms are taken in the order of their detection time ``detected_at``. On a faulted
 recording an alarm detected before the true onset is a false alarm; the first alarm
@@ -63,7 +64,6 @@ from __future__ import annotations
 
 import math
 import os
-import queue as queue_module
 import warnings
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -272,7 +272,8 @@ def score_recording(truth: Mapping[str, object], alarms: Sequence[Mapping[str, o
         {axis: health status}.
     refused : str, optional
         analyze's message when it refused the recording (too short): the answer is
-        ``not_enough_data``.
+        ``not_enough_data``; a message starting ``error:`` (analyze failed) gives the
+        answer ``error``, counted apart.
 
     Examples
     --------
@@ -290,7 +291,10 @@ def score_recording(truth: Mapping[str, object], alarms: Sequence[Mapping[str, o
     kind = str(truth["kind"])
     onset = float(truth["onset"]) if kind != "none" else math.nan
     ordered = sorted(alarms, key=lambda a: float(a.get("detected_at") or math.inf))
-    answer = "not_enough_data" if refused is not None else _answer(statuses, len(ordered))
+    if refused is None:
+        answer = _answer(statuses, len(ordered))
+    else:
+        answer = "error" if refused.startswith("error:") else "not_enough_data"
     row: dict[str, object] = {
         **{k: truth[k] for k in truth if k not in ("plant_overrides", "name")},
         "name": truth.get("name", ""), "answer": answer, "refused": refused or "",
@@ -372,36 +376,42 @@ def _analyze_file(path: Path, machine_config: Path | None) -> tuple[list, dict, 
         text = str(exc)
         if "long enough" in text or "too short" in text or "not enough" in text:
             return [], {}, text
-        raise
+        return [], {}, f"error: {type(exc).__name__}: {text}"
+    except Exception as exc:  # noqa: BLE001 (one failing recording must not end the campaign)
+        return [], {}, f"error: {type(exc).__name__}: {exc}"
     doc = report.to_json_dict()
     return list(doc["alarms"]), {a: str(h["status"]) for a, h in doc["health"].items()}, None
 
 
-@dataclass(frozen=True, kw_only=True)
-class _GroupTask:
-    group: object
-    out_dir: Path
-    machine_config: Path | None
-    format: str
+def _recording_path(out_dir: Path, case: RecordingCase, fmt: str) -> Path:
+    return out_dir / "recordings" / f"{case.part}_{case.index:03d}.{fmt}"
 
 
-def _run_group(task: _GroupTask, q: object | None) -> list[dict[str, object]]:
-    """Simulate one group, write its recordings, analyze and score each."""
-    rows = []
-    rec_dir = task.out_dir / "recordings"
-    made = generate_batch(task.group)  # type: ignore[arg-type]
-    for case, samples, truth in made:
-        path = rec_dir / f"{case.part}_{case.index:03d}.{task.format}"
-        write_recording(samples, path)
-        alarms, statuses, refused = _analyze_file(path, task.machine_config)
-        row = score_recording(truth, alarms, statuses, refused=refused)
-        row["file"] = str(path.relative_to(task.out_dir))
-        row["failure"] = _failure(row)
-        row["alarms"] = alarms
-        rows.append(row)
-        if q is not None:
-            q.put(1)  # type: ignore[attr-defined]
-    return rows
+def _simulate_group(group: object, out_dir: Path, fmt: str) -> int:
+    """Simulate one group of the set and write its recordings; returns how many."""
+    made = generate_batch(group)  # type: ignore[arg-type]
+    for case, samples, _ in made:
+        write_recording(samples, _recording_path(out_dir, case, fmt))
+    return len(made)
+
+
+def _analyze_case(case: RecordingCase, out_dir: Path, fmt: str,
+                  machine_config: Path | None) -> dict[str, object]:
+    """analyze one written recording and score it."""
+    path = _recording_path(out_dir, case, fmt)
+    alarms, statuses, refused = _analyze_file(path, machine_config)
+    row = score_recording(case.truth(), alarms, statuses, refused=refused)
+    row["file"] = str(path.relative_to(out_dir))
+    row["failure"] = _failure(row)
+    row["alarms"] = alarms
+    return row
+
+
+def _manifest(spec: RecordingCampaignSpec) -> str:
+    """What the recordings in a folder were made from (the set's spec, not the scoring's)."""
+    keys = ("seed", "per_group", "controllers", "trajectories", "durations", "parameters",
+            "kinds", "healthy_share", "parts", "format", "quick")
+    return dumps({k: spec.to_dict()[k] for k in keys})
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -422,18 +432,24 @@ class RecordingCampaignResult:
 
 
 def run_recordings_campaign(spec: RecordingCampaignSpec, out_dir: str | os.PathLike[str], *,
-                            workers: int | None = None,
+                            workers: int | None = None, reuse: bool = True,
                             progress: Progress | None = None) -> RecordingCampaignResult:
     """Generate the set into ``out_dir/recordings``, analyze and score every recording.
 
-    Writes ``machine.toml`` (what analyze gets), the recordings, then the results
-    (:func:`write_recordings_campaign`). Groups (controller x trajectory) run in
-    `workers` processes (default the usable cores); the result does not depend on it.
+    Two phases, each spread over `workers` processes (default the usable cores; the
+    result does not depend on it): the groups (controller x trajectory) are simulated
+    and their recordings written; then every recording is analysed and scored. With
+    `reuse` (default), a folder that already holds the recordings of the same set
+    (``recordings/manifest.json`` equal, every file present) is analysed again without
+    simulating: the recordings do not depend on the analysis, so a re-measurement after
+    a change of analyze costs the analysis only. Writes ``machine.toml`` (what analyze
+    gets) and the results (:func:`write_recordings_campaign`).
     """
     from .service import default_workers
 
     out = Path(out_dir)
-    (out / "recordings").mkdir(parents=True, exist_ok=True)
+    rec_dir = out / "recordings"
+    rec_dir.mkdir(parents=True, exist_ok=True)
     config = spec.machine_config()
     config_path = None
     if config:
@@ -443,45 +459,52 @@ def run_recordings_campaign(spec: RecordingCampaignSpec, out_dir: str | os.PathL
             "# the machine's geometry for analyze (everything else at its defaults)\n"
             f"[model]\nspatial_frequency = {w!r}   # [rad/m]: one cycle per 0.12 m pulley turn\n")
     cases = spec.cases()
-    groups = batches(cases, spec.seed)
-    tasks = [_GroupTask(group=g, out_dir=out, machine_config=config_path, format=spec.format)
-             for g in groups]
+    manifest = rec_dir / "manifest.json"
+    same_set = reuse and manifest.is_file() and manifest.read_text() == _manifest(spec)
+    if not same_set:
+        manifest.unlink(missing_ok=True)
+    groups = [g for g in batches(cases, spec.seed)
+              if not (same_set and all(_recording_path(out, c, spec.format).is_file()
+                                       for c in g.cases))]
     workers = default_workers() if workers is None else max(1, int(workers))
-    workers = min(workers, len(tasks))
-    total = float(len(cases))
-    done = 0
-    if progress is not None:
-        progress(0.0, total)
-    results: dict[int, list[dict[str, object]]] = {}
+    # a batch's simulation costs about as much as analysing 4 of its recordings
+    sim_weight = 4.0
+    total = sim_weight * len(groups) + len(cases)
+    done = 0.0
+
+    def tick(amount: float) -> None:
+        nonlocal done
+        done += amount
+        if progress is not None:
+            progress(done, total)
+
+    tick(0.0)
+    rows: list[dict[str, object]] = []
     if workers == 1:
-        class _Count:
-            def put(self, n: int) -> None:
-                nonlocal done
-                done += n
-                if progress is not None:
-                    progress(float(done), total)
-
-        for i, task in enumerate(tasks):
-            results[i] = _run_group(task, _Count())
+        for g in groups:
+            _simulate_group(g, out, spec.format)
+            tick(sim_weight)
+        manifest.write_text(_manifest(spec))
+        for case in cases:
+            rows.append(_analyze_case(case, out, spec.format, config_path))
+            tick(1.0)
     else:
-        import multiprocessing
-
-        with multiprocessing.Manager() as manager, ProcessPoolExecutor(max_workers=workers) as pool:
-            q = manager.Queue()
-            futures = {pool.submit(_run_group, task, q): i for i, task in enumerate(tasks)}
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            pending = {pool.submit(_simulate_group, g, out, spec.format) for g in groups}
+            while pending:
+                finished, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+                for f in finished:
+                    f.result()
+                    tick(sim_weight)
+            manifest.write_text(_manifest(spec))
+            futures = {pool.submit(_analyze_case, c, out, spec.format, config_path): c
+                       for c in cases}
             pending = set(futures)
             while pending:
                 finished, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
-                while True:
-                    try:
-                        done += q.get_nowait()
-                    except queue_module.Empty:
-                        break
                 for f in finished:
-                    results[futures[f]] = f.result()
-                if progress is not None:
-                    progress(float(done), total)
-    rows = [r for i in range(len(tasks)) for r in results[i]]
+                    rows.append(f.result())
+                    tick(1.0)
     rows.sort(key=lambda r: (PARTS.index(str(r["part"])), int(r["index"])))
     summary = summarize_recordings(rows, spec)
     result = RecordingCampaignResult(spec=spec, rows=tuple(rows), summary=summary, out_dir=out)

@@ -50,6 +50,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                         "depend on it)")
     p.add_argument("--seed", type=int, default=None, help="campaign seed (overrides the file's)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--fresh", action="store_true",
+                   help="recordings mode: simulate the set again even when --out holds it "
+                        "(default: reuse it and only analyse again)")
     p.set_defaults(func=cmd_campaign)
     return p
 
@@ -156,7 +159,7 @@ def _cmd_recordings(args: argparse.Namespace, data: Mapping[str, object] | None)
 
     try:
         result = run_recordings_campaign(spec, args.out, workers=args.workers,
-                                         progress=progress)
+                                         reuse=not args.fresh, progress=progress)
     finally:
         bar.close()
     elapsed = time.perf_counter() - started

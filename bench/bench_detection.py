@@ -322,6 +322,9 @@ def main(argv: list[str] | None = None) -> int:
           f"(95 % upper bound {fa['upper_95_per_hour']:.3g} /h on {fa['exposure_hours']:.1f} h); "
           f"ramp scenarios with inseparable runs: {len(cl['either_scenarios'])} "
           f"({cl['either']} runs)")
+    after = fa["after_onset"]
+    print(f"-> extra alarms after the onset (false alarms since issue 7: one event, one alarm): "
+          f"{after['count']} in {after['runs_with_extra']} of {after['fault_runs']} faulted runs")
     first = first_detection_kinds(res_a)
     if first["n"]:
         print(f"Ramps at their first detection: {first['wear']} of {first['n']} called wear "

@@ -454,6 +454,8 @@ def test_recording_answers_healthy_not_enough_data_and_no_model() -> None:
     assert short["answer"] == "not_enough_data" and not short["detected"]
     refused = score_recording(_TRUTH, [], {}, refused="no recording is long enough")
     assert refused["answer"] == "not_enough_data" and refused["refused"]
+    failed = score_recording(_TRUTH, [], {}, refused="error: ValueError: bad file")
+    assert failed["answer"] == "error" and not failed["detected"]
     assert score_recording(_TRUTH, [], {"x": "model_mismatch"})["answer"] == "no_model"
     assert score_recording(_TRUTH, [], {"x": "not_excited"})["answer"] == "not_excited"
 
