@@ -24,6 +24,12 @@ until the first window past that arrives; then the monitor is made with the base
 span of analyze (midpoint of the last baseline window minus that of the first) and is
 given them all, so its calibration is the one analyze computes on the same recording.
 
+Model check (:mod:`api.model_check`, as analyze): a batch fit of the first
+``[baseline] duration`` seconds of samples is checked when the baseline completes; an
+axis whose model does not explain its force gets status ``model_mismatch`` with the
+check's figures and advice, and no break or wear alarm (its alarms are withheld, not
+stored). Every axis dict carries ``model_check`` once it is known.
+
 State: the identification stream is saved as a pickle (its arrays and counters, exact
 to the bit) and the monitor as its own JSON form (:meth:`monitor.Monitor.to_json`, an
 exact round trip). :class:`StreamService` writes both, with the batch's estimates,
@@ -51,6 +57,7 @@ from monitor import Monitor
 from ._json import json_clean
 from ._types import FloatArray
 from .machine_config import MachineConfig, machine_config_from_mapping, model_plan
+from .model_check import check_model
 from .store import Store, alarms, estimates, machines
 
 #: Layout of the pickled identification state (bump when IdentificationStream changes).
@@ -129,6 +136,9 @@ class MachineState:
     pending: list = field(default_factory=list)
     base_t0: float | None = None
     t_end_last: float | None = None
+    base_fit: IdentificationStream | None = None
+    model_check: dict | None = None
+    t_first: float | None = None
 
     # -- persistence --------------------------------------------------------------------
     def dump_stream(self) -> bytes | None:
@@ -138,7 +148,8 @@ class MachineState:
         return pickle.dumps({"version": STREAM_STATE_VERSION, "axes": self.axes,
                              "stream": self.stream, "units": self.units,
                              "pending": self.pending, "base_t0": self.base_t0,
-                             "t_end_last": self.t_end_last},
+                             "t_end_last": self.t_end_last, "base_fit": self.base_fit,
+                             "model_check": self.model_check, "t_first": self.t_first},
                             protocol=pickle.HIGHEST_PROTOCOL)
 
     def dump_monitor(self) -> str | None:
@@ -158,6 +169,8 @@ class MachineState:
                 raise ValueError(msg)
             st.axes, st.stream, st.units = d["axes"], d["stream"], tuple(d["units"])
             st.pending, st.base_t0, st.t_end_last = d["pending"], d["base_t0"], d["t_end_last"]
+            st.base_fit, st.model_check = d["base_fit"], d["model_check"]
+            st.t_first = d["t_first"]
         if monitor_state is not None:
             st.monitor = Monitor.from_json(monitor_state)
         return st
@@ -226,6 +239,9 @@ class MachineState:
                 stream.update(t, q, f)
             except ValueError as exc:
                 raise BatchError(("body", "t"), str(exc)) from None
+            self.base_fit = IdentificationStream(plan.spec(), dt=dt, filters=self.config.filters,
+                                                 window=None, forgetting_time=None)
+            self.t_first = float(t[0])
             self.stream, self.axes, self.mode = stream, order, "samples"
             self.units = stream.spec.param_units
         else:
@@ -233,6 +249,10 @@ class MachineState:
                 self.stream.update(t, q, f)
             except ValueError as exc:
                 raise BatchError(("body", "t"), str(exc)) from None
+        if self.base_fit is not None:
+            keep = t <= self.t_first + baseline_duration(self.config)
+            if keep.any():
+                self.base_fit.update(t[keep], q[keep], f[keep])
         self.t_last = float(t[-1])
         self.n_samples += n
         w = self.stream.take_windows()
@@ -272,7 +292,29 @@ class MachineState:
         self.monitor = Monitor(self.stream.spec.param_labels, settings=settings,
                                causes=self.config.causes, axes=self.axes)
         self.pending = []
+        self.model_check = self._check_model()
         return self._monitor_rows(t_mid, theta, exc, var)
+
+    def _check_model(self) -> dict | None:
+        """The model check of analyze (api.model_check) on the batch fit of the first
+        [baseline] duration seconds of samples; None if that stretch cannot be fitted."""
+        fit, self.base_fit = self.base_fit, None
+        try:
+            b = fit.finish().batch
+        except ValueError:
+            return None
+        diag = np.diagonal(b.covariance)
+        std = np.where(diag >= 0.0, np.sqrt(np.abs(diag)), np.inf)
+        checks = check_model(b.labels, b.axis_names, theta=b.theta[None], std=std[None],
+                             relative_error_axis=np.asarray(b.relative_error_axis)[None],
+                             inflation=np.asarray(b.inflation)[None])
+        return {a: c.to_dict() for a, c in checks.items()}
+
+    def mismatched_axes(self) -> set[str]:
+        """Axes whose model does not fit: no break or wear alarm is given for them."""
+        if not self.model_check:
+            return set()
+        return {a for a, c in self.model_check.items() if not c["fits"]}
 
     def _monitor_rows(self, t: FloatArray, theta: FloatArray, exc: FloatArray | None,
                       var: FloatArray | None) -> list:
@@ -374,8 +416,21 @@ class MachineState:
                 a["status"] = "cleared"
                 a["cleared_reason"] = cleared[a["id"]]
             all_alarms.append(a)
+        bad = self.mismatched_axes()
+        withheld = {a: sum(1 for x in all_alarms if x["axis"] == a) for a in bad}
+        all_alarms = [a for a in all_alarms if a["axis"] not in bad]
         active = [a for a in all_alarms if a["status"] in ("open", "acknowledged")]
         for axis, h in health.items():
+            if self.model_check and axis in self.model_check:
+                h["model_check"] = self.model_check[axis]
+            if axis in bad:
+                h["status"] = "model_mismatch"
+                h["reason"] = ("the model does not fit: "
+                               + "; ".join(self.model_check[axis]["reasons"]))
+                h["open_alarms"] = []
+                if withheld[axis]:
+                    h["alarms_withheld"] = withheld[axis]
+                continue
             mine = [a for a in active if a["axis"] == axis]
             h["open_alarms"] = [a["id"] for a in mine]
             if h.get("status") in ("break", "wear"):
@@ -510,6 +565,8 @@ class StreamService:
                 raise _Retry
             if rows:
                 conn.execute(estimates.insert(), [{"machine": machine, **r} for r in rows])
+            bad = state.mismatched_axes()
+            changed = [a for a in changed if a.axis not in bad]
             if changed:
                 _upsert_alarms(conn, machine, changed, cleared)
             for uid, vals in (alarm_updates or {}).items():

@@ -173,3 +173,27 @@ def test_minmax_downsampling_keeps_extremes_and_the_count() -> None:
     assert 4321 in idx and 777 in idx
     assert y[idx].max() == y.max() and y[idx].min() == y.min()
     np.testing.assert_array_equal(downsample_minmax(t[:10], y[:10], 500), np.arange(10))
+
+
+def test_model_check_of_the_baseline_withholds_alarms_where_the_model_does_not_fit(
+        recording, tmp_path) -> None:
+    _, samples = recording
+    config = machine_config_from_mapping(BREAK_CONFIG)
+    st, _ = _stream(samples, config, 5000, reload=False)
+    h = st.health({})["health"]
+    assert h["x"]["model_check"]["fits"] and h["y"]["model_check"]["fits"]
+    assert h["y"]["model_check"]["relative_error"] < 0.25
+    # the same motion with a large force the model leaves out (a cogging-like
+    # 40 N sin(300 q) on x): x is model_mismatch, y still gets its break
+    from plant.recording import Samples
+
+    f = samples.f.copy()
+    f[:, 0] += 40.0 * np.sin(300.0 * samples.q[:, 0])
+    bad = Samples(t=samples.t, q=samples.q, f=f, axis_names=samples.axis_names)
+    st, _ = _stream(bad, config, 5000, reload=False)
+    doc = st.health({})
+    hx = doc["health"]["x"]
+    assert hx["status"] == "model_mismatch" and not hx["model_check"]["fits"]
+    assert hx["model_check"]["relative_error"] > 0.25 and "advice" in hx["model_check"]
+    assert hx["open_alarms"] == [] and all(a["axis"] != "x" for a in doc["alarms"])
+    assert doc["health"]["y"]["status"] == "break"
