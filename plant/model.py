@@ -21,8 +21,12 @@ force ``offset``, a second spatial frequency (``periodic2_sin``, ``periodic2_cos
 ``spatial_frequency_2``), transmission compliance between motor and load (a spring
 ``stiffness`` and damper ``damping``, with the encoder on the motor side, as the
 belts of the XY-table of seed section 4.1), ``backlash`` in that transmission,
-actuator lag (first order, ``actuator_lag``) and force saturation
-(``force_limit``); measurement realism: ``encoder_resolution`` (position
+actuator lag (first order, ``actuator_lag``), force saturation
+(``force_limit``), friction that changes along the travel (``position_friction``
+more Coulomb friction while ``position_friction_start <= q < position_friction_end``)
+and a coupling force ``coupling * dq_j`` from the velocity of another axis j =
+``coupling_axis`` (a cable chain or a hose dragged by the other slide); measurement
+realism: ``encoder_resolution`` (position
 quantization), ``force_noise`` (std of a white force disturbance held over a
 control period) and ``velocity_noise``.
 
@@ -105,6 +109,11 @@ class AxisParams:
     damping: float = 0.0  # transmission damper [N s/m]
     backlash: float = 0.0  # total free play in the transmission [m]
     actuator_lag: float = 0.0  # first-order time constant of the force [s]
+    position_friction: float = 0.0  # extra Coulomb friction inside an interval [N]
+    position_friction_start: float = 0.0  # that interval of the travel, start [m]
+    position_friction_end: float = 0.0  # and end [m] (start <= q < end; empty if end <= start)
+    coupling: float = 0.0  # force on this axis per unit velocity of another [N s/m]
+    coupling_axis: float = 0.0  # index of that other axis (an integer) [-]
     force_limit: float = math.inf  # |f| saturation [N]
     # measurement realism
     encoder_resolution: float = 0.0  # position quantum [m]; 0 = exact
@@ -138,6 +147,9 @@ class AxisParams:
                 f"(stiffness={self.stiffness!r}), got {self.rotor_inertia!r}"
             )
             raise ValueError(msg)
+        if self.coupling_axis != int(self.coupling_axis):
+            msg = f"coupling_axis must be an axis index (integer), got {self.coupling_axis!r}"
+            raise ValueError(msg)
         if self.backlash > 0 and not math.isfinite(self.stiffness):
             msg = f"backlash={self.backlash!r} [m] needs a finite stiffness [N/m], got inf"
             raise ValueError(msg)
@@ -165,7 +177,8 @@ _MAY_BE_INF = frozenset({"stiffness", "force_limit"})
 _NON_NEGATIVE = tuple(
     n
     for n in AXIS_FIELDS
-    if n not in {"mass", "offset", "spatial_frequency_2", "stiffness", "force_limit"}
+    if n not in {"mass", "offset", "spatial_frequency_2", "stiffness", "force_limit",
+                 "position_friction_start", "position_friction_end", "coupling"}
     and not n.startswith(("periodic_", "periodic2_"))
 )
 # A name without _pos/_neg addresses both directions ("coulomb" -> coulomb_pos, coulomb_neg).
@@ -238,6 +251,15 @@ class PlantParams:
                         f"0 <= com <= length, got length={a.length!r}, com={a.com!r}"
                     )
                     raise ValueError(msg)
+        for name, a in zip(self.axis_names, self.axes, strict=True):
+            j = int(a.coupling_axis)
+            if not 0 <= j < len(self.axes):
+                msg = (
+                    f"axis {name}: coupling_axis must be an axis index in "
+                    f"0..{len(self.axes) - 1} (its own index adds viscous friction), "
+                    f"got {a.coupling_axis!r}"
+                )
+                raise ValueError(msg)
         if not math.isfinite(self.gravity):
             msg = f"gravity must be finite [m/s^2], got {self.gravity!r}"
             raise ValueError(msg)
@@ -460,6 +482,21 @@ def _disturbance(p: dict[str, FloatArray], q: FloatArray, dq: FloatArray) -> Flo
     )
 
 
+def _position_friction_level(p: dict[str, FloatArray], q: FloatArray) -> FloatArray:
+    """Extra Coulomb level inside the interval [start, end) of the travel [N]."""
+    inside = (q >= p["position_friction_start"]) & (q < p["position_friction_end"])
+    return np.where(inside, p["position_friction"], 0.0)
+
+
+def _coupling_force(p: dict[str, FloatArray], dq: FloatArray) -> FloatArray:
+    """Force on each axis from the velocity of its coupling axis, coupling * dq_j [N]."""
+    coupling = np.broadcast_to(p["coupling"], dq.shape)
+    if not np.any(coupling != 0):
+        return np.zeros(dq.shape)
+    j = np.broadcast_to(p["coupling_axis"], dq.shape).astype(np.intp)
+    return coupling * np.take_along_axis(dq, j, axis=-1)
+
+
 def field_dict(params: PlantParams) -> dict[str, FloatArray]:
     """Axis fields of `params` as {name: array (n_dof,)}."""
     arr = params.to_array()
@@ -513,6 +550,8 @@ def inverse_dynamics(
         np.einsum("...ij,...j->...i", m, ddq)
         + _coriolis_gravity(params.mechanism, p, q, dq, params.gravity)
         + friction_force(params, dq)
+        + np.sign(dq) * _position_friction_level(p, q)
+        + _coupling_force(p, dq)
         + _disturbance(p, q, dq)
     )
 

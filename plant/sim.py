@@ -258,6 +258,7 @@ class PlantSim:
         if n.startswith(("stribeck", "saturating", "sqrt", "periodic"))
         or n in ("offset", "actuator_lag", "force_limit", "force_noise", "velocity_noise")
         or n in ("encoder_resolution", "backlash")
+        or n.startswith(("position_friction", "coupling"))
     )
     # fields the sub-step limits of _check_step depend on
     _STEP_FIELDS = _MASS_FIELDS | frozenset(
@@ -315,6 +316,10 @@ class PlantSim:
         )
         self._has["periodic2"] = nonzero("periodic2_sin", "periodic2_cos")
         self._has["offset"] = nonzero("offset")
+        self._has["position_friction"] = nonzero("position_friction")
+        self._has["coupling"] = nonzero("coupling")
+        if self._has["coupling"]:
+            self._coupling_index = p["coupling_axis"].astype(np.intp)
         self._has["lag"] = bool(np.any(p["actuator_lag"] > 0))
         self._has["limit"] = bool(np.any(np.isfinite(p["force_limit"])))
         self._has["force_noise"] = bool(np.any(p["force_noise"] > 0))
@@ -486,6 +491,9 @@ class PlantSim:
             load += p["periodic2_sin"] * np.sin(phase2) + p["periodic2_cos"] * np.cos(phase2)
         if self._has["offset"]:
             load += p["offset"]
+        if self._has["coupling"]:
+            # coupling * dq_j, j = coupling_axis of each axis
+            load += p["coupling"] * np.take_along_axis(v, self._coupling_index, axis=1)
         if self.mechanism == "two_link_arm":
             load += _coriolis_gravity(self.mechanism, p, q, v, self.gravity)
         # force delivered to the load: the motor force, or the transmission force
@@ -506,6 +514,12 @@ class PlantSim:
             decay = np.exp(-np.minimum(np.abs(v) / p["stribeck_velocity"], 40.0))
             fs_pos = fs_pos + p["stribeck_pos"] * decay
             fs_neg = fs_neg + p["stribeck_neg"] * decay
+        if self._has["position_friction"]:
+            # more Coulomb friction inside [start, end) of the travel (load position)
+            inside = (q >= p["position_friction_start"]) & (q < p["position_friction_end"])
+            extra = np.where(inside, p["position_friction"], 0.0)
+            fs_pos = fs_pos + extra
+            fs_neg = fs_neg + extra
         # v* = v + h M^-1 (drive - load);  v+ = v* - clip(v*, -h Minv_ii Fs_neg, h Minv_ii Fs_pos)
         if self._diagonal:
             h_inv_m = self._h_inv_m

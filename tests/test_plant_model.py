@@ -151,3 +151,21 @@ def test_realistic_preset_switches_on_the_unmodelled_effects() -> None:
     for a in p.axes:
         assert a.compliant and a.encoder_resolution > 0 and a.stribeck_pos > 0 and a.sqrt_pos == 0
     assert not any(a.compliant for a in xy_table().axes)
+
+
+def test_position_friction_and_coupling_in_inverse_dynamics() -> None:
+    """Friction along the travel adds sgn(v) dF inside [start, end); coupling adds c dq_j."""
+    from plant.model import inverse_dynamics, xy_table
+
+    base = xy_table()
+    p = xy_table(position_friction_y=1.5, position_friction_start_y=0.4,
+                 position_friction_end_y=0.5, coupling_x=2.0, coupling_axis_x=1.0)
+    dq, ddq = np.array([0.1, -0.2]), np.zeros(2)
+    inside = inverse_dynamics(p, np.array([0.5, 0.45]), dq, ddq)
+    outside = inverse_dynamics(p, np.array([0.5, 0.55]), dq, ddq)
+    ref_in = inverse_dynamics(base, np.array([0.5, 0.45]), dq, ddq)
+    ref_out = inverse_dynamics(base, np.array([0.5, 0.55]), dq, ddq)
+    np.testing.assert_allclose(inside - ref_in, [2.0 * -0.2, -1.5], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(outside - ref_out, [2.0 * -0.2, 0.0], rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="coupling_axis"):
+        xy_table(coupling_axis_x=2.0)

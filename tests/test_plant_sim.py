@@ -290,3 +290,24 @@ def test_offset_and_second_spatial_frequency_act_on_the_load() -> None:
     sim.advance(np.array([[0.0]]))
     # at q = 0: load force = offset + A2_cos cos(0) = 3.5 N, opposing: v = -h 3.5 / 2.5
     np.testing.assert_allclose(sim.state["dq"][0, 0], -1e-3 * 3.5 / 2.5, rtol=1e-12)
+
+
+def test_position_friction_and_coupling_act_in_the_simulation() -> None:
+    """Sliding at constant force: the extra friction inside the interval and the coupling
+    force from the other axis's velocity slow the axis by (force / mass) * time."""
+    from plant.model import xy_table
+
+    base = xy_table(periodic_sin_x=0.0, periodic_cos_x=0.0, periodic_sin_y=0.0,
+                    periodic_cos_y=0.0, sqrt_x=0.0, sqrt_y=0.0)
+    p = base.with_axis("y", position_friction=2.0, position_friction_start=0.0,
+                       position_friction_end=1.0, coupling=10.0, coupling_axis=0.0)
+    sims = [PlantSim(x, q0=[0.5, 0.5], dq0=[0.2, 0.3], n_substeps=4) for x in (base, p)]
+    for sim in sims:
+        for _ in range(20):
+            sim.measure()
+            sim.advance(np.array([[20.0, 20.0]]))
+    dv = sims[1].state["dq"][0, 1] - sims[0].state["dq"][0, 1]
+    m_y = 3.0 + 0.33
+    # 2 N more friction and 10 N s/m * ~0.2 m/s coupling over 20 ms on 3.33 kg
+    expected = -(2.0 + 10.0 * sims[0].state["dq"][0, 0]) / m_y * 0.02
+    assert dv == pytest.approx(expected, rel=0.05)

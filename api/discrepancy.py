@@ -1,0 +1,949 @@
+"""Explain the mismatch between a model and recordings (``torquewatch explain``).
+
+:func:`explain` identifies the configured model (the machine config's, with the
+defaults of ``analyze``), locates where its residual force is concentrated, names the
+missing physics from the catalog of :mod:`estimator.candidates`, models it, and shows
+the fit improve on held-out data.
+
+The decision rule (block-wise cross-validation)
+-----------------------------------------------
+The fitted samples of the recordings are split into K contiguous time blocks (K = 8,
+fewer for a short record, each at least ``MIN_BLOCK`` seconds), with guards of the
+parallel FIR's half length between neighbouring blocks. For the current model and for
+the current model plus a candidate on one axis, every block is predicted with
+coefficients fitted on the other blocks; a candidate's nonlinear constants are chosen
+inside each fold (on the training blocks only), so the search itself is
+cross-validated. With S_k the held-out sum of squared residuals of block k on that
+axis (current model) and S'_k with the candidate,
+
+    gain = 1 - sum_k S'_k / sum_k S_k,       z = mean(d) / (std(d) / sqrt(K)),
+    d_k = (S_k - S'_k) / (sum_k S_k / K),
+
+and a candidate is kept when gain > ``GAIN_MIN`` and z > ``Z_MIN``, its fitted
+coefficients have their physical sign, and (with ``heldout`` recordings) it lowers
+their error too. Residuals are correlated in time and differ between controllers, so
+a test on samples (an F-test or BIC with n = samples) gives false findings; blocks of
+seconds are close to independent, and both thresholds are *measured* on clean
+simulated recordings from every controller (PD, PID with feed-forward, the adaptive
+controller; circle, varying circle, point-to-point and multisine tasks): GAIN_MIN
+and Z_MIN are set above the largest gain and z any candidate reached there (see
+``bench/bench_explain.py --calibrate``, whose figures the README quotes).
+
+Greedy forward selection: the best passing candidate (largest gain) is added, the
+model re-identified, and the search repeated, so that two effects at once (on one
+axis or on two) are both found. Mimicking candidates: when a second candidate of
+another name on the same axis also passes and the paired block test of the two
+(mean over blocks of S'_B - S'_A in units of its standard error) is below
+``Z_SEPARATE``, the evidence cannot tell them apart: the finding is reported as
+``ambiguous`` with both names and both fits. When no named candidate passes and a
+generic basis (mean residual per signed-velocity bin, per position bin by direction)
+still does, the finding is ``unknown``: where and how big, not a guessed name.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from estimator.candidates import (
+    CANDIDATES,
+    MIMICS,
+    UNKNOWN,
+    Blocks,
+    Candidate,
+    Context,
+    PreparedRecord,
+    axis_summary,
+    block_sums,
+    make_blocks,
+    prepare,
+    solve_folds,
+)
+from estimator.identify import RegressorSpec
+from plant.recording import Samples
+from plant.sources import find_recordings, read_source
+
+from ._types import FloatArray
+from .machine_config import MachineConfig, load_machine_config, model_plan
+
+#: Held-out gain a candidate must exceed (fraction of the axis's held-out SSE).
+GAIN_MIN = 0.05
+#: Held-out SSE a candidate must remove, as a fraction of the axis's force sum of squares.
+SHARE_MIN = 2.5e-4
+#: Block consistency a candidate must exceed (mean block improvement / its std error).
+Z_MIN = 3.0
+#: Paired block test below which two candidates are reported as ambiguous.
+Z_SEPARATE = 2.0
+#: Shortest held-out block [s] and largest number of blocks.
+MIN_BLOCK = 1.0
+MAX_BLOCKS = 8
+MIN_BLOCKS = 4
+#: Samples whose filter window holds a speed below this times v_eps are left out.
+REST_SPEED_FACTOR = 3.0
+#: Most findings reported (greedy steps).
+MAX_FINDINGS = 4
+#: A model parameter whose column keeps less than this fraction of its norm once the
+#: other columns are projected out cannot be identified.
+MIN_UNIQUE = 1e-3
+
+
+# -- data --------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False, kw_only=True)
+class _Group:
+    """Columns of one part of the model on every record (full rate and filtered)."""
+
+    name: str
+    labels: tuple[str, ...]
+    full: list[FloatArray]  # per record (n, n_dof, k)
+    out: FloatArray  # all records (N, n_dof, k)
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class CandidateFit:
+    """A candidate searched on one axis: its cross-validated gain and final fit."""
+
+    name: str
+    axis: int
+    gain: float
+    gain_robust: float
+    share: float
+    z: float
+    cv_sse: FloatArray  # (K,) held-out SSE per block with the candidate
+    setting: dict[str, float]
+    coefficients: FloatArray
+    physical: bool
+    seconds: float
+    sse_in_before: float
+    sse_in_after: float
+    sse_cv_before: float
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class ExplainResult:
+    """What :func:`explain` found: the JSON document and the arrays behind the plots."""
+
+    document: dict[str, object]
+    report: str
+    traces: dict[str, object] = field(default_factory=dict)
+    plots: tuple[Path, ...] = ()
+
+
+class _Model:
+    """The current model on the fitting (and held-out) records: column groups and fits."""
+
+    def __init__(self, spec: RegressorSpec, fit: list[PreparedRecord],
+                 held: list[PreparedRecord], blocks: Blocks) -> None:
+        self.spec = spec
+        self.fit = fit
+        self.held = held
+        self.blocks = blocks
+        self.f_out = np.concatenate([r.f_out for r in fit])
+        self.groups: list[_Group] = []
+        self.held_groups: list[list[FloatArray]] = []  # per group: held-out filtered
+        self.findings: list[dict[str, object]] = []
+        full = [spec.columns(r.q, r.dq, r.ddq) for r in fit]
+        self._add("nominal", spec.param_labels, full, [
+            r.filtered(spec.columns(r.q, r.dq, r.ddq)) for r in held])
+        t_all = np.concatenate([r.t_out for r in fit])
+        self.t_mid = float(0.5 * (t_all.min() + t_all.max()))
+
+    def _add(self, name: str, labels: tuple[str, ...], full: list[FloatArray],
+             held_out: list[FloatArray]) -> None:
+        out = np.concatenate([r.filtered(x) for r, x in zip(self.fit, full, strict=True)])
+        self.groups.append(_Group(name=name, labels=labels, full=full, out=out))
+        self.held_groups.append(held_out)
+        self._refresh()
+
+    def _refresh(self) -> None:
+        x = self.x
+        f = self.f_out[..., None]
+        self.g = block_sums(x, x, self.blocks)
+        self.h = block_sums(x, f, self.blocks)[..., 0]
+        self.s = block_sums(f, f, self.blocks)[..., 0, 0]
+        lab = self.blocks.label
+        self.indicator = (lab[None, :] == np.arange(self.blocks.n_blocks)[:, None]).astype(float)
+        fold = solve_folds(self.g[None], self.h[None], self.s)
+        self.theta = fold.theta[0]
+        self.cv = fold.sse_out[0]  # (K, n_dof)
+        self.sse_in = fold.sse_in[0]
+
+    @property
+    def x(self) -> FloatArray:
+        return np.concatenate([g.out for g in self.groups], axis=-1)
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        return tuple(label for g in self.groups for label in g.labels)
+
+    def full(self, r: int) -> FloatArray:
+        return np.concatenate([g.full[r] for g in self.groups], axis=-1)
+
+    def held_x(self, r: int) -> FloatArray:
+        return np.concatenate([g[r] for g in self.held_groups], axis=-1)
+
+    def held_full(self, r: int) -> FloatArray:
+        """Current model's columns at full rate on held-out record r (for delay/drift)."""
+        rec = self.held[r]
+        parts = [self.spec.columns(rec.q, rec.dq, rec.ddq)]
+        for f in self.findings:
+            parts.append(f["held_full"][r])
+        return np.concatenate(parts, axis=-1)
+
+
+def _embed(phi: FloatArray, axis: int, n_dof: int) -> FloatArray:
+    out = np.zeros((phi.shape[0], n_dof, phi.shape[1]))
+    out[:, axis, :] = phi
+    return out
+
+
+# -- candidate search --------------------------------------------------------------------
+def _contexts(model: _Model, axis: int, *, held: bool = False) -> list[Context]:
+    recs = model.held if held else model.fit
+    out = []
+    for r, rec in enumerate(recs):
+        full = model.held_full(r) if held else model.full(r)
+        out.append(Context(rec=rec, axis=axis, spec=model.spec, model_full=full,
+                           model_labels=model.labels, theta=model.theta,
+                           v_eps=model.spec.structure.v_eps, t_mid=model.t_mid))
+    return out
+
+
+def _candidate_columns(cand: Candidate, ctxs: list[Context], setting: Mapping[str, float],
+                       n_dof: int) -> tuple[list[FloatArray], FloatArray]:
+    full = [_embed(cand.columns(c, setting), c.axis, n_dof) for c in ctxs]
+    out = np.concatenate([c.rec.filtered(x) for c, x in zip(ctxs, full, strict=True)])
+    return full, out
+
+
+def _axis_columns(cand: Candidate, ctxs: list[Context],
+                  settings: Sequence[Mapping[str, float]]) -> FloatArray:
+    """Filtered columns of every setting on the context's axis, (S, N, k)."""
+    return np.stack([
+        np.concatenate([c.rec.filtered(cand.columns(c, s)) for c in ctxs]) for s in settings
+    ])
+
+
+def _batched_sums(model: _Model, cols: FloatArray, axis: int) -> tuple[FloatArray, FloatArray]:
+    """Block sums of [model | candidate] for S settings of columns (S, N, k) on `axis`:
+    g (S, K, n_dof, P+k, P+k), h (S, K, n_dof, P+k)."""
+    b = model.indicator * model.blocks.weight[:, axis][None, :]  # (K, N)
+    xa = model.x[:, axis, :]  # (N, P)
+    fa = model.f_out[:, axis]
+    n_s, _, k = cols.shape
+    kk, n_dof, p = model.g.shape[0], model.g.shape[1], model.g.shape[2]
+    gxc = np.einsum("kn,np,snc->skpc", b, xa, cols, optimize=True)
+    gcc = np.einsum("kn,sna,snc->skac", b, cols, cols, optimize=True)
+    hc = np.einsum("kn,n,snc->skc", b, fa, cols, optimize=True)
+    g = np.zeros((n_s, kk, n_dof, p + k, p + k))
+    g[:, :, :, :p, :p] = model.g[None]
+    g[:, :, axis, :p, p:] = gxc
+    g[:, :, axis, p:, :p] = np.swapaxes(gxc, -1, -2)
+    g[:, :, axis, p:, p:] = gcc
+    h = np.zeros((n_s, kk, n_dof, p + k))
+    h[:, :, :, :p] = model.h[None]
+    h[:, :, axis, p:] = hc
+    return g, h
+
+
+def _augmented_sums(model: _Model, cols: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Block sums of [model | candidate]: g (K, n_dof, P+k, P+k), h (K, n_dof, P+k)."""
+    x = model.x
+    b = model.blocks
+    f = model.f_out[..., None]
+    gxc = block_sums(x, cols, b)
+    gcc = block_sums(cols, cols, b)
+    hc = block_sums(cols, f, b)[..., 0]
+    top = np.concatenate((model.g, gxc), axis=-1)
+    bottom = np.concatenate((np.swapaxes(gxc, -1, -2), gcc), axis=-1)
+    return np.concatenate((top, bottom), axis=-2), np.concatenate((model.h, hc), axis=-1)
+
+
+def _search(model: _Model, cand: Candidate, axis: int,
+            settings: list[dict[str, float]]) -> CandidateFit | None:
+    """Cross-validated search of `cand` on `axis` over `settings` (see module doc)."""
+    import time
+
+    started = time.perf_counter()
+    if not settings:
+        return None
+    ctxs = _contexts(model, axis)
+    chunk = 64
+    folds = []
+    for lo in range(0, len(settings), chunk):
+        cols = _axis_columns(cand, ctxs, settings[lo : lo + chunk])
+        g, h = _batched_sums(model, cols, axis)
+        folds.append(solve_folds(g, h, model.s))
+    sse_out = np.concatenate([f.sse_out for f in folds])
+    sse_train = np.concatenate([f.sse_train for f in folds])
+    sse_in = np.concatenate([f.sse_in for f in folds])
+    thetas = np.concatenate([f.theta for f in folds])
+    cur = model.cv[:, axis]  # (K,)
+    # choose the setting inside each fold on its training blocks only
+    pick = np.argmin(sse_train[:, :, axis], axis=0)  # (K,)
+    cv = sse_out[pick, np.arange(pick.size), axis]
+    total = float(cur.sum())
+    if not total > 0:
+        return None
+    gain = 1.0 - float(cv.sum()) / total
+    d = (cur - cv) / (total / cur.size)
+    sd = float(np.std(d, ddof=1))
+    z = float(np.mean(d) / (sd / math.sqrt(d.size))) if sd > 0 else (
+        math.inf if np.mean(d) > 0 else 0.0)
+    f2 = float(np.sum(model.blocks.weight[:, axis] * (model.blocks.label >= 0)
+                      * model.f_out[:, axis] ** 2))
+    share = (total - float(cv.sum())) / f2 if f2 > 0 else 0.0
+    top = int(np.argmax(cur - cv))
+    rest = float(total - cur[top])
+    gain_robust = 1.0 - float(cv.sum() - cv[top]) / rest if rest > 0 else -math.inf
+    best = int(np.argmin(sse_in[:, axis]))
+    setting = dict(settings[best])
+    theta = thetas[best]
+    sse_after = float(sse_in[best, axis])
+    setting, theta, sse_after = _refine(model, cand, axis, settings, best, setting, theta,
+                                        sse_after)
+    coef = theta[model.x.shape[-1]:]
+    physical = all(
+        c.sign == 0 or np.sign(v) == c.sign
+        for c, v in zip(cand.coefficients, coef, strict=False)
+    ) and _within_bounds(model, cand.name, axis, coef)
+    return CandidateFit(
+        name=cand.name, axis=axis, gain=gain, gain_robust=gain_robust, share=share, z=z,
+        cv_sse=cv, setting=setting,
+        coefficients=coef, physical=bool(physical),
+        seconds=time.perf_counter() - started, sse_in_before=float(model.sse_in[axis]),
+        sse_in_after=sse_after, sse_cv_before=total,
+    )  # fmt: skip
+
+
+def _within_bounds(model: _Model, name: str, axis: int, coef: FloatArray) -> bool:
+    """Physical bounds relative to the axis's own nominal parameters: a backlash cannot
+    remove more friction than the axis has, a load behind a spring cannot outweigh the
+    axis, a Stribeck level above 3 times Coulomb is not friction."""
+    labels = model.labels
+    axis_name = model.spec.axis_names[axis]
+
+    def nominal(base: str) -> float | None:
+        key = f"{base}_{axis_name}"
+        return float(abs(model.theta[labels.index(key)])) if key in labels else None
+
+    coulomb, inertia = nominal("coulomb"), nominal("inertia")
+    if name == "backlash" and coulomb is not None:
+        return abs(float(coef[0])) <= 1.5 * coulomb
+    if name == "stribeck" and coulomb is not None:
+        return abs(float(coef[0])) <= 3.0 * coulomb
+    if name == "compliance" and inertia is not None:
+        return abs(float(coef[0])) <= 1.2 * inertia
+    return True
+
+
+def _fit_setting(model: _Model, cand: Candidate, axis: int,
+                 setting: Mapping[str, float]) -> tuple[FloatArray, float]:
+    cols = _axis_columns(cand, _contexts(model, axis), [setting])
+    g, h = _batched_sums(model, cols, axis)
+    fold = solve_folds(g, h, model.s)
+    return fold.theta[0], float(fold.sse_in[0, axis])
+
+
+def _refine(model: _Model, cand: Candidate, axis: int, settings: list[dict[str, float]],
+            best: int, setting: dict[str, float], theta: FloatArray,
+            sse: float) -> tuple[dict[str, float], FloatArray, float]:
+    """Bounded 1-D refinement of the one continuous constant between its grid neighbours."""
+    cont = [c.name for c in cand.constants if c.continuous]
+    if len(cont) != 1 or len(settings) < 3:
+        return setting, theta, sse
+    name = cont[0]
+    same = [s for s in settings if all(s[k] == setting[k] for k in s if k != name)]
+    values = sorted(s[name] for s in same)
+    i = values.index(setting[name])
+    lo, hi = values[max(0, i - 1)], values[min(len(values) - 1, i + 1)]
+    if not hi > lo:
+        return setting, theta, sse
+
+    def cost(x: float) -> float:
+        return _fit_setting(model, cand, axis, {**setting, name: float(x)})[1]
+
+    res = minimize_scalar(cost, bounds=(lo, hi), method="bounded",
+                          options={"xatol": 1e-3 * (hi - lo), "maxiter": 25})
+    if res.fun < sse:
+        new = {**setting, name: float(res.x)}
+        th, s = _fit_setting(model, cand, axis, new)
+        return new, th, s
+    return setting, theta, sse
+
+
+def _settings(cand: Candidate, model: _Model, axis: int) -> list[dict[str, float]]:
+    summary = axis_summary(model.fit, model.spec, axis, model.spec.structure.v_eps)
+    if cand.name == "drift":
+        # the model's parameters acting on this axis (by index into the model columns)
+        name = model.spec.axis_names[axis]
+        labels = model.labels
+        return [{"parameter": float(k)} for k, lab in enumerate(labels)
+                if lab.endswith("_" + name) and not lab.startswith("offset")
+                and k < model.spec.n_params]
+    return cand.grid(summary)
+
+
+def _unknown_settings(model: _Model, axis: int) -> list[dict[str, object]]:
+    v = np.concatenate([r.dq_out[:, axis] for r in model.fit])
+    q = np.concatenate([r.q_out[:, axis] for r in model.fit])
+    ve = np.quantile(v, np.linspace(0, 1, 11))
+    qe = np.quantile(q, np.linspace(0, 1, 9))
+    ve[0], ve[-1] = -np.inf, np.inf
+    qe[0], qe[-1] = -np.inf, np.inf
+    return [{"basis": 0.0, "edges": tuple(ve)}, {"basis": 1.0, "edges": tuple(qe)}]
+
+
+# -- identifiability ---------------------------------------------------------------------
+def _check_identifiable(model: _Model, where: str) -> None:
+    """Refuse a record on which some nominal parameter cannot be identified."""
+    x = model.x
+    labels = model.labels
+    n = x.shape[0]
+    p = x.shape[-1]
+    if n <= 4 * p:
+        msg = (f"{where}: too short to identify the model: {n} fitted samples for "
+               f"{p} parameters {list(labels)} (need more than {4 * p}); record longer")
+        raise ValueError(msg)
+    g = np.einsum("nia,nib->ab", x, x)
+    norm = np.sqrt(np.diag(g))
+    bad: list[str] = []
+    for k, label in enumerate(labels):
+        if norm[k] == 0:
+            bad.append(f"{label} (its column is zero on this recording: not excited)")
+            continue
+        gn = g / np.outer(np.where(norm > 0, norm, 1), np.where(norm > 0, norm, 1))
+        others = [j for j in range(p) if j != k and norm[j] > 0]
+        if not others:
+            continue
+        a = gn[np.ix_(others, others)] + 1e-12 * np.eye(len(others))
+        b = gn[others, k]
+        explained = float(b @ np.linalg.solve(a, b))
+        unique = 1.0 - explained
+        if unique < MIN_UNIQUE:
+            coef = np.linalg.solve(a, b)
+            partner = labels[others[int(np.argmax(np.abs(coef)))]]
+            bad.append(f"{label} (only {max(unique, 0):.1e} of its column is not explained "
+                       f"by the others, mostly {partner}: the motion does not excite it)")
+    if bad:
+        msg = (f"{where}: the nominal model cannot be identified on this recording: "
+               + "; ".join(bad)
+               + ". Use a recording with more varied motion (speeds, reversals, "
+               "accelerations) or fit fewer parameters ([model] parameters)")
+        raise ValueError(msg)
+
+
+# -- locating the residual -------------------------------------------------------------------
+def locate(records: Sequence[PreparedRecord], residual: FloatArray, axis: int,
+           prediction: FloatArray, used: np.ndarray | None = None) -> dict[str, object]:
+    """Where the residual of `axis` is concentrated (see the issue's step 2).
+
+    Parameters
+    ----------
+    records : prepared fitting records; residual, prediction : (N, n_dof) on their
+    fitted samples (concatenated) [N].
+
+    Returns a dict of the residual's RMS overall and against velocity (low speed and
+    reversals), direction, position (intervals and the spatial spectrum), time
+    (drift), frequency, the other axes' motion and lag.
+    """
+    used = np.ones(residual.shape[0], bool) if used is None else used
+    r = residual[used, axis]
+    v = np.concatenate([x.dq_out[:, axis] for x in records])[used]
+    q = np.concatenate([x.q_out[:, axis] for x in records])[used]
+    t = np.concatenate([x.t_out for x in records])[used]
+    rms = float(np.sqrt(np.mean(r**2)))
+    out: dict[str, object] = {"rms": rms}
+    speed = np.abs(v)
+    v_low = float(np.quantile(speed, 0.1))
+    low = speed <= v_low
+    out["velocity"] = {
+        "low_speed_below": v_low,
+        "rms_low_speed": float(np.sqrt(np.mean(r[low] ** 2))) if low.any() else None,
+        "rms_elsewhere": float(np.sqrt(np.mean(r[~low] ** 2))) if (~low).any() else None,
+        "ratio": float(np.sqrt(np.mean(r[low] ** 2)) / max(np.sqrt(np.mean(r[~low] ** 2)),
+                                                           1e-300)) if low.any() else None,
+    }
+    pos = v > 0
+    out["direction"] = {
+        "mean_positive": float(r[pos].mean()) if pos.any() else None,
+        "mean_negative": float(r[~pos].mean()) if (~pos).any() else None,
+    }
+    edges = np.quantile(q, np.linspace(0, 1, 9))
+    k = np.clip(np.searchsorted(edges, q, side="right") - 1, 0, 7)
+    means = np.array([r[k == j].mean() if np.any(k == j) else 0.0 for j in range(8)])
+    j = int(np.argmax(np.abs(means)))
+    out["position"] = {"interval": [float(edges[j]), float(edges[j + 1])],
+                       "mean_there": float(means[j]),
+                       "bin_means": [float(m) for m in means]}
+    span = max(float(np.quantile(q, 0.99) - np.quantile(q, 0.01)), 1e-9)
+    band = 0.4 / ((records[0].t[1] - records[0].t[0]) * records[0].decimation)
+    w_max = 2 * math.pi * band / max(float(np.quantile(speed, 0.9)), 1e-9)
+    w = np.linspace(2 * math.pi / span, max(w_max, 2 * math.pi * 2 / span), 300)
+    c, s = np.cos(np.outer(q, w)), np.sin(np.outer(q, w))
+    amp = 2.0 * np.hypot(r @ c, r @ s) / r.size
+    jw = int(np.argmax(amp))
+    out["spatial_spectrum"] = {"peak_spatial_frequency": float(w[jw]),
+                               "peak_amplitude": float(amp[jw]),
+                               "median_amplitude": float(np.median(amp))}
+    tc = t - t.mean()
+    slope = float(tc @ r / max(tc @ tc, 1e-300))
+    out["time"] = {"slope": slope, "change_over_recording": slope * float(t.max() - t.min())}
+    dt_out = float(records[0].t_out[1] - records[0].t_out[0])
+    if r.size >= 16:
+        spec = np.abs(np.fft.rfft(r - r.mean())) ** 2
+        freq = np.fft.rfftfreq(r.size, dt_out)
+        jf = int(np.argmax(spec[1:])) + 1
+        out["frequency"] = {"peak_frequency": float(freq[jf]),
+                            "peak_to_median_power": float(spec[jf] / max(np.median(spec[1:]),
+                                                                           1e-300))}
+    others = {}
+    for jx in range(residual.shape[1]):
+        if jx == axis:
+            continue
+        vo = np.concatenate([x.dq_out[:, jx] for x in records])[used]
+        ao = np.concatenate([x.ddq_out[:, jx] for x in records])[used]
+        others[records[0].axis_names[jx]] = {
+            "correlation_velocity": float(np.corrcoef(r, vo)[0, 1]) if vo.std() > 0 else 0.0,
+            "correlation_acceleration": float(np.corrcoef(r, ao)[0, 1]) if ao.std() > 0 else 0.0,
+        }
+    out["other_axes"] = others
+    p = prediction[:, axis]
+    dp = np.gradient(p, dt_out)[used]
+    out["lag"] = {"correlation_with_force_rate": float(np.corrcoef(r, dp)[0, 1])
+                  if dp.std() > 0 and r.std() > 0 else 0.0}
+    return out
+
+
+# -- describing findings -------------------------------------------------------------------
+def _describe(fit: CandidateFit, model: _Model) -> tuple[dict[str, object], dict[str, object]]:
+    """(parameters, where) of a candidate fit in physical units."""
+    cand = CANDIDATES.get(fit.name, UNKNOWN)
+    axis = fit.axis
+    s = fit.setting
+    c = fit.coefficients
+    names = model.spec.axis_names
+    params: dict[str, object] = {}
+    where: dict[str, object] = {}
+    if fit.name == "stribeck":
+        params = {"stribeck_level": float(c[0]), "stribeck_velocity": s["stribeck_velocity"]}
+        where = {"speed_below": 3.0 * s["stribeck_velocity"]}
+    elif fit.name == "offset":
+        params = {"offset": float(c[0])}
+        where = {"everywhere": True}
+    elif fit.name == "periodic":
+        w = s["spatial_frequency"]
+        params = {"spatial_frequency": w, "pitch": 2 * math.pi / w,
+                  "amplitude": float(np.hypot(c[0], c[1])),
+                  "amplitude_sin": float(c[0]), "amplitude_cos": float(c[1])}
+        where = {"period_along_travel": 2 * math.pi / w}
+    elif fit.name == "position_friction":
+        params = {"start": s["start"], "end": s["end"], "friction_change": float(c[0])}
+        where = {"interval": [s["start"], s["end"]]}
+    elif fit.name == "compliance":
+        params = {"resonance_frequency": s["resonance_frequency"],
+                  "damping_ratio": s["damping_ratio"], "load_mass": float(c[0])}
+        where = {"frequency": s["resonance_frequency"]}
+    elif fit.name == "backlash":
+        params = {"width": s["width"], "friction_missing": float(c[0])}
+        where = {"after_reversals_within": s["width"]}
+    elif fit.name == "delay":
+        params = {"time_constant": float(c[0])}
+        where = {"where_force_changes_fast": True}
+    elif fit.name == "coupling":
+        j = int(s["source_axis"])
+        params = {"source_axis": names[j], "velocity_coefficient": float(c[0]),
+                  "acceleration_coefficient": float(c[1])}
+        where = {"driven_by_axis": names[j]}
+    elif fit.name == "drift":
+        k = int(s["parameter"])
+        label = model.labels[k]
+        base = label[: -len(names[axis]) - 1]
+        value = float(model.theta[k])
+        params = {"parameter": base, "rate": float(c[0]),
+                  "relative_rate": float(c[0]) / value if value else None,
+                  "value_at_middle": value}
+        where = {"time": "whole recording", "t_middle": model.t_mid}
+    elif fit.name == "asymmetry":
+        params = {"coulomb_difference": 2 * float(c[0]), "viscous_difference": 2 * float(c[1])}
+        where = {"direction": "positive" if c[0] > 0 else "negative"}
+    elif fit.name == "unknown":
+        edges = np.asarray(s["edges"])
+        kind = "velocity" if s["basis"] == 0.0 else "position"
+        jmax = int(np.argmax(np.abs(c)))
+        nb = len(edges) - 1
+        lo, hi = edges[jmax % nb], edges[jmax % nb + 1]
+        where = {kind: [float(lo), float(hi)], "size": float(c[jmax])}
+        if kind == "position":
+            where["direction"] = "positive" if jmax < nb else "negative"
+        params = {"basis": kind, "largest_bin_mean": float(c[jmax])}
+    del cand
+    return params, where
+
+
+# -- explain ---------------------------------------------------------------------------------
+def _samples_of(paths: Sequence[str | os.PathLike[str] | Samples]) -> list[Samples]:
+    out: list[Samples] = []
+    names: list[str | os.PathLike[str]] = []
+    for p in paths:
+        if isinstance(p, Samples):
+            out.append(p)
+        else:
+            names.append(p)
+    if names:
+        out.extend(read_source(s) for s in find_recordings(names))
+    return out
+
+
+def explain(
+    recordings: Sequence[str | os.PathLike[str] | Samples],
+    *,
+    heldout: Sequence[str | os.PathLike[str] | Samples] = (),
+    machine_config: MachineConfig | str | os.PathLike[str] | None = None,
+    axes: Sequence[str] | None = None,
+    candidates: Sequence[str] | None = None,
+) -> ExplainResult:
+    """Explain where and why the model misses the recordings (see the module doc).
+
+    Parameters
+    ----------
+    recordings : paths (any kind ``analyze`` reads) or Samples
+        The fitting data (one machine).
+    heldout : paths or Samples
+        Other recordings of the same machine to test the fits on (default: the
+        held-out time blocks of the fitting data).
+    machine_config : MachineConfig, path or None
+        The model (``[model]``), data preparation (``[filters]``) and the
+        controller for the simulation check (``[controller]``); None: defaults.
+    axes : sequence of str, optional
+        Explain only these axes (the model still fits all of the config's axes).
+    candidates : sequence of str, optional
+        Search only these catalog names (default: all).
+
+    Returns
+    -------
+    ExplainResult
+        ``document`` is the ``--json`` document: findings, nominal, final,
+        heldout, simulation, location.
+
+    Raises
+    ------
+    ValueError
+        No recording, axes that differ between recordings, or a recording too short
+        or too unexciting to identify the nominal model (the message names the
+        parameters and why).
+    """
+    import time
+
+    started = time.perf_counter()
+    if isinstance(machine_config, MachineConfig):
+        config = machine_config
+    elif machine_config is None:
+        config = MachineConfig()
+    else:
+        config = load_machine_config(machine_config)
+    fit_samples = _samples_of(recordings)
+    if not fit_samples:
+        msg = "explain: no recordings given"
+        raise ValueError(msg)
+    held_samples = _samples_of(heldout)
+    first = fit_samples[0]
+    where = first.source or "recording"
+    units = first.axis_units or ("m",) * first.n_dof
+    plan = model_plan(config, first.axis_names, units, where=where)
+    spec = plan.spec()
+    names = spec.axis_names
+
+    filters = replace(config.filters, zero_order_hold=True)
+
+    def prep(s: Samples) -> PreparedRecord:
+        missing = [a for a in names if a not in s.axis_names]
+        if missing:
+            msg = f"{s.source}: axes {missing} of the model are not in this recording"
+            raise ValueError(msg)
+        idx = [s.axis_names.index(a) for a in names]
+        return prepare(s.t, s.q[:, idx], s.f[:, idx], axis_names=names, filters=filters,
+                       source=s.source)
+
+    fit = [prep(s) for s in fit_samples]
+    held = [prep(s) for s in held_samples]
+    total_time = sum(float(r.t_out[-1] - r.t_out[0]) for r in fit)
+    k = int(min(MAX_BLOCKS, total_time // MIN_BLOCK))
+    if k < MIN_BLOCKS:
+        msg = (f"{where}: too short to explain: {total_time:.3g} s of fitted samples give "
+               f"{k} held-out blocks of {MIN_BLOCK:g} s; need at least {MIN_BLOCKS} "
+               f"({MIN_BLOCKS * MIN_BLOCK:g} s plus the filter edges)")
+        raise ValueError(msg)
+    v_rest = REST_SPEED_FACTOR * spec.structure.v_eps
+    blocks = make_blocks(fit, k, [r.moving(v_rest) for r in fit])
+    share = (blocks.weight * (blocks.label >= 0)[:, None]).mean(axis=0)
+    if np.any(share < 0.25):
+        slow = [names[i] for i in np.flatnonzero(share < 0.25)]
+        msg = (f"{where}: too little motion to explain on axes {slow}: fewer than a quarter "
+               f"of the fitted samples move faster than {v_rest:.3g} m/s (friction at rest "
+               "is set-valued, so samples near rests are not used)")
+        raise ValueError(msg)
+    model = _Model(spec, fit, held, blocks)
+    _check_identifiable(model, where)
+    axes_idx = list(range(len(names))) if axes is None else [names.index(a) for a in axes]
+    wanted = list(CANDIDATES) if candidates is None else list(candidates)
+    nominal_theta = dict(zip(model.labels, model.theta.tolist(), strict=True))
+    nominal_x = model.x
+    nominal_pred = np.einsum("nip,p->ni", nominal_x, model.theta)
+    residual = model.f_out - nominal_pred
+    used = model.blocks.label >= 0
+    location = {names[i]: locate(fit, residual, i, nominal_pred,
+                                 used & (model.blocks.weight[:, i] > 0)) for i in axes_idx}
+    wts = model.blocks.weight * used[:, None]
+    rel_nominal = _relative(model.f_out, nominal_pred, wts)
+    held_before = _held_relative(model) if held else _cv_relative(model)
+    timing: dict[str, float] = {}
+    findings: list[dict[str, object]] = []
+    searched: list[dict[str, object]] = []
+    for _step in range(MAX_FINDINGS):
+        fits: list[CandidateFit] = []
+        for name in wanted:
+            cand = CANDIDATES[name]
+            for i in axes_idx:
+                if not cand.applies(spec, i):
+                    continue
+                if any(f["_key"] == (name, i) for f in findings):
+                    continue
+                res = _search(model, cand, i, _settings(cand, model, i))
+                if res is not None:
+                    fits.append(res)
+                    timing[name] = timing.get(name, 0.0) + res.seconds
+        passing = [f for f in fits if _passes(f) and f.physical]
+        if held:
+            passing = [f for f in passing if _held_improves(model, f)]
+        searched.append({f"{f.name}_{names[f.axis]}": {
+            "gain": f.gain, "gain_robust": f.gain_robust, "share": f.share, "z": f.z,
+            "physical": f.physical}
+            for f in fits})
+        if not passing:
+            break
+        best = max(passing, key=lambda f: f.gain)
+        rivals = []
+        for other in passing:
+            if other is best or other.axis != best.axis or other.name == best.name:
+                continue
+            e = other.cv_sse - best.cv_sse
+            e = e / (best.sse_cv_before / e.size)
+            sd = float(np.std(e, ddof=1))
+            z_ab = float(np.mean(e) / (sd / math.sqrt(e.size))) if sd > 0 else math.inf
+            if z_ab < Z_SEPARATE:
+                rivals.append((other, z_ab))
+        findings.append(_finding(model, best, rivals))
+    unknown = []
+    for i in axes_idx:
+        for setting in _unknown_settings(model, i):
+            res = _search(model, UNKNOWN, i, [setting])
+            if res is None:
+                continue
+            timing["unknown"] = timing.get("unknown", 0.0) + res.seconds
+            searched[-1][f"unknown{int(setting['basis'])}_{names[i]}"] = {
+                "gain": res.gain, "gain_robust": res.gain_robust, "share": res.share,
+                "z": res.z, "physical": True}
+            if _passes(res) and not any(
+                    u["axis"] == names[i] for u in unknown):
+                params, loc = _describe(res, model)
+                unknown.append({
+                    "axis": names[i], "physics": "unknown", "where": loc,
+                    "parameters": params,
+                    "evidence": {"heldout_gain": res.gain, "block_z": res.z,
+                                 "note": "structured residual that no catalog candidate "
+                                         "explains"},
+                    "fit": {"rms_before": _rms(res.sse_in_before, model, i),
+                            "rms_after": _rms(res.sse_in_after, model, i),
+                            "heldout_rms_before": _rms(res.sse_cv_before, model, i),
+                            "heldout_rms_after": _rms(float(res.cv_sse.sum()), model, i)},
+                })
+    final_pred = np.einsum("nip,p->ni", model.x, model.theta)
+    rel_final = _relative(model.f_out, final_pred, wts)
+    held_after = _held_relative(model) if held else _cv_relative(model)
+    doc: dict[str, object] = {
+        "findings": [{k: v for k, v in f.items() if not k.startswith("_")
+                      and k != "held_full"} for f in findings] + unknown,
+        "nominal": {"theta": nominal_theta, "relative_error": rel_nominal},
+        "final": {"theta": dict(zip(model.labels, model.theta.tolist(), strict=True)),
+                  "relative_error": rel_final},
+        "heldout": {"relative_error_before": held_before, "relative_error_after": held_after,
+                    "kind": "recordings" if held else "time_blocks",
+                    "n_blocks": blocks.n_blocks},
+        "simulation": None,
+        "location": location,
+        "criterion": {"gain_min": GAIN_MIN, "z_min": Z_MIN, "z_separate": Z_SEPARATE,
+                      "rule": "block-wise cross-validation"},
+        "recordings": [r.source for r in fit],
+        "heldout_recordings": [r.source for r in held],
+        "timing": {"total": time.perf_counter() - started, "per_candidate": timing},
+        "searched": searched,
+    }
+    traces = {"model": model, "nominal_pred": nominal_pred, "final_pred": final_pred,
+              "findings": findings}
+    return ExplainResult(document=doc, report=format_report(doc), traces=traces)
+
+
+def _passes(fit: CandidateFit) -> bool:
+    """The decision rule of the module doc: held-out gain, also without its best block."""
+    return (fit.gain > GAIN_MIN and fit.gain_robust > 0.5 * GAIN_MIN
+            and fit.share > SHARE_MIN)
+
+
+def _rms(sse: float, model: _Model, axis: int) -> float:
+    n = float(np.sum(model.blocks.weight[:, axis] * (model.blocks.label >= 0)))
+    return float(math.sqrt(max(sse, 0.0) / max(n, 1)))
+
+
+def _relative(f: FloatArray, pred: FloatArray, w: FloatArray | None = None) -> float:
+    w = np.ones_like(f) if w is None else w
+    return float(math.sqrt(np.sum(w * (f - pred) ** 2) / np.sum(w * f**2)))
+
+
+def _cv_relative(model: _Model) -> float:
+    w = model.blocks.weight * (model.blocks.label >= 0)[:, None]
+    return float(math.sqrt(model.cv.sum() / np.sum(w * model.f_out**2)))
+
+
+def _held_relative(model: _Model) -> float:
+    num = den = 0.0
+    for r, rec in enumerate(model.held):
+        pred = np.einsum("nip,p->ni", model.held_x(r), model.theta)
+        num += float(np.sum((rec.f_out - pred) ** 2))
+        den += float(np.sum(rec.f_out**2))
+    return math.sqrt(num / den)
+
+
+def _held_columns(model: _Model, fit: CandidateFit) -> tuple[list[FloatArray], list[FloatArray]]:
+    cand = CANDIDATES[fit.name]
+    ctxs = _contexts(model, fit.axis, held=True)
+    full = [_embed(cand.columns(c, fit.setting), c.axis, model.spec.n_dof) for c in ctxs]
+    return full, [c.rec.filtered(x) for c, x in zip(ctxs, full, strict=True)]
+
+
+def _held_improves(model: _Model, fit: CandidateFit) -> bool:
+    """True when the candidate (fitted on the fitting data) lowers the held-out error."""
+    _, held_out = _held_columns(model, fit)
+    cand = CANDIDATES[fit.name]
+    _, cols = _candidate_columns(cand, _contexts(model, fit.axis), fit.setting, model.spec.n_dof)
+    g, h = _augmented_sums(model, cols)
+    theta = solve_folds(g[None], h[None], model.s).theta[0]
+    before = after = 0.0
+    for r, rec in enumerate(model.held):
+        x = model.held_x(r)
+        before += float(np.sum((rec.f_out[:, fit.axis] - (x @ model.theta)[:, fit.axis]) ** 2))
+        xa = np.concatenate((x, held_out[r]), axis=-1)
+        after += float(np.sum((rec.f_out[:, fit.axis] - (xa @ theta)[:, fit.axis]) ** 2))
+    return after < before
+
+
+def _finding(model: _Model, best: CandidateFit,
+             rivals: list[tuple[CandidateFit, float]]) -> dict[str, object]:
+    """Add `best` to the model and return its finding dict."""
+    names = model.spec.axis_names
+    axis = best.axis
+    params, loc = _describe(best, model)
+    held_rms_before = _held_axis_rms(model, axis) if model.held else _rms(
+        best.sse_cv_before, model, axis)
+    cand = CANDIDATES[best.name]
+    ctxs = _contexts(model, axis)
+    full = [_embed(cand.columns(c, best.setting), axis, model.spec.n_dof) for c in ctxs]
+    held_full, held_out = _held_columns(model, best) if model.held else ([], [])
+    labels = tuple(f"{best.name}_{c.name}_{names[axis]}" for c in cand.coefficients)
+    model._add(best.name, labels, full, held_out)
+    held_rms_after = _held_axis_rms(model, axis) if model.held else _rms(
+        float(best.cv_sse.sum()), model, axis)
+    pairs = {frozenset(p) for p in MIMICS}
+    evidence: dict[str, object] = {
+        "heldout_gain": best.gain, "block_z": best.z,
+        "confidence": "clear" if not rivals else "ambiguous",
+    }
+    physics: str = best.name
+    out: dict[str, object] = {"axis": names[axis]}
+    if rivals:
+        physics = "ambiguous"
+        alts = [best.name] + [r.name for r, _ in rivals]
+        out["candidates"] = alts
+        alt_detail = {}
+        for r, z_ab in rivals:
+            p_r, w_r = _describe(r, model)
+            alt_detail[r.name] = {"parameters": p_r, "where": w_r, "heldout_gain": r.gain,
+                                  "separation_z": z_ab,
+                                  "known_mimic": frozenset((best.name, r.name)) in pairs}
+        evidence["alternatives"] = alt_detail
+    out.update({"physics": physics, "where": loc, "parameters": params, "evidence": evidence,
+                "fit": {"rms_before": _rms(best.sse_in_before, model, axis),
+                        "rms_after": _rms(best.sse_in_after, model, axis),
+                        "heldout_rms_before": held_rms_before,
+                        "heldout_rms_after": held_rms_after}})
+    if rivals:
+        out["best_candidate"] = best.name
+    out["_key"] = (best.name, axis)
+    out["held_full"] = held_full
+    model.findings.append(out)
+    return out
+
+
+def _held_axis_rms(model: _Model, axis: int) -> float:
+    num, n = 0.0, 0
+    for r, rec in enumerate(model.held):
+        pred = model.held_x(r) @ model.theta
+        num += float(np.sum((rec.f_out[:, axis] - pred[:, axis]) ** 2))
+        n += rec.n_out
+    return math.sqrt(num / max(n, 1))
+
+
+# -- report ----------------------------------------------------------------------------------
+def format_report(doc: Mapping[str, object]) -> str:
+    """The text report of an explain document."""
+    lines = []
+    nom, fin, held = doc["nominal"], doc["final"], doc["heldout"]
+    lines.append("Nominal model: relative force error "
+                 f"{nom['relative_error']:.2%} on the fitting data")
+    kind = "held-out recordings" if held["kind"] == "recordings" else (
+        f"held-out time blocks ({held['n_blocks']})")
+    lines.append(f"Held-out ({kind}): {held['relative_error_before']:.2%} nominal -> "
+                 f"{held['relative_error_after']:.2%} with the findings")
+    findings = doc["findings"]
+    if not findings:
+        lines.append("No finding: the nominal model explains the recording "
+                     f"(criterion: held-out gain > {GAIN_MIN:.0%} and block z > {Z_MIN:g}).")
+    for f in findings:
+        name = f["physics"]
+        if name == "ambiguous":
+            name = "ambiguous: " + " or ".join(f["candidates"])
+        ev = f["evidence"]
+        params = ", ".join(f"{k} = {_fmt(v)}" for k, v in f["parameters"].items())
+        fit = f["fit"]
+        lines.append(f"- axis {f['axis']}: {name}  ({params})")
+        lines.append(f"    where: {', '.join(f'{k} = {_fmt(v)}' for k, v in f['where'].items())}")
+        lines.append(f"    held-out gain {ev['heldout_gain']:.1%} (block z {ev['block_z']:.1f}); "
+                     f"RMS {fit['rms_before']:.4g} -> {fit['rms_after']:.4g}, held-out "
+                     f"{fit['heldout_rms_before']:.4g} -> {fit['heldout_rms_after']:.4g}")
+    sim = doc.get("simulation")
+    if sim:
+        lines.append("Simulation check (the identified model under the configured controller):")
+        for key in ("before", "after"):
+            s = sim[key]
+            lines.append(f"    {key:6s}: position error RMS {s['position_rms']:.4g} "
+                         f"(relative {s['position_relative_error']:.3%}), force relative "
+                         f"error {s['force_relative_error']:.2%}")
+    lines.append(f"Final model: relative force error {fin['relative_error']:.2%}")
+    return "\n".join(lines)
+
+
+def _fmt(v: object) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if isinstance(v, list):
+        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+    return str(v)
+
+
+__all__ = ["GAIN_MIN", "Z_MIN", "Z_SEPARATE", "ExplainResult", "explain", "format_report",
+           "locate"]

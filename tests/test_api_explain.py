@@ -1,0 +1,168 @@
+"""torquewatch explain (api.discrepancy): concealed effects found on the right axis with
+their parameters, nothing found on clean recordings, bad input refused, EMPS held out.
+
+The recordings come from the seeded concealed set of tests/test_api_explain_cases.py;
+the tolerances below are the measured errors with a margin (see the README table).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_api_explain_cases import Case, generate
+
+from api.discrepancy import GAIN_MIN, explain
+from estimator.candidates import prepare
+from estimator.identify import FilterSettings, regression_data
+from plant.recording import Samples
+
+REAL = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real"
+
+
+def _findings(doc: dict) -> list[tuple[str, str]]:
+    return [(f["axis"], f["physics"]) for f in doc["findings"]]
+
+
+@pytest.fixture(scope="module")
+def concealed() -> dict[str, tuple[Samples, dict]]:
+    cases = {
+        "clean_pid": Case(controller="pid_ff", task="varying_circle", seed=11, duration=12.0),
+        "clean_pd": Case(controller="pd", task="point_to_point", seed=12, duration=12.0),
+        "clean_adaptive": Case(controller="adaptive", task="mixed", seed=13, duration=12.0),
+        "periodic_x": Case(controller="pd", task="varying_circle", seed=14, duration=12.0,
+                           effects=(("periodic", "x", 1.0),)),
+        "two": Case(controller="adaptive", task="varying_circle", seed=15, duration=12.0,
+                    effects=(("position_friction", "x", 1.0), ("drift", "y", 1.0))),
+        "offset_y": Case(controller="pid_ff", task="varying_circle", seed=16, duration=12.0,
+                         effects=(("offset", "y", 1.0),)),
+        "delay_y": Case(controller="pid_ff", task="varying_circle", seed=17, duration=12.0,
+                        effects=(("delay", "y", 1.0),)),
+    }
+    runs = generate(list(cases.values()))
+    return dict(zip(cases, runs, strict=True))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["clean_pid", "clean_pd", "clean_adaptive"])
+def test_no_finding_on_clean_recordings(concealed, name) -> None:
+    doc = explain([concealed[name][0]]).document
+    assert doc["findings"] == []
+    # the held-out error is what the nominal model leaves: noise and smooth-sign effects
+    assert doc["heldout"]["relative_error_after"] == doc["heldout"]["relative_error_before"]
+
+
+@pytest.mark.slow
+def test_periodic_found_with_its_pitch_and_amplitude(concealed) -> None:
+    s, truth = concealed["periodic_x"]
+    doc = explain([s]).document
+    assert _findings(doc) == [("x", "periodic")]
+    f = doc["findings"][0]
+    tr = truth[("periodic", "x")]
+    assert f["parameters"]["spatial_frequency"] == pytest.approx(tr["spatial_frequency"],
+                                                                 rel=0.01)
+    assert f["parameters"]["amplitude"] == pytest.approx(tr["amplitude"], rel=0.1)
+    assert f["evidence"]["heldout_gain"] > GAIN_MIN
+    assert f["fit"]["heldout_rms_after"] < 0.8 * f["fit"]["heldout_rms_before"]
+    assert doc["heldout"]["relative_error_after"] < doc["heldout"]["relative_error_before"]
+
+
+@pytest.mark.slow
+def test_two_effects_on_two_axes_are_both_found(concealed) -> None:
+    s, truth = concealed["two"]
+    doc = explain([s]).document
+    found = dict(_findings(doc))
+    assert found == {"x": "position_friction", "y": "drift"}
+    pf = next(f for f in doc["findings"] if f["axis"] == "x")["parameters"]
+    tr = truth[("position_friction", "x")]
+    assert pf["start"] == pytest.approx(tr["start"], abs=0.02)  # one interval edge [m]
+    assert pf["end"] == pytest.approx(tr["end"], abs=0.02)
+    assert pf["friction_change"] == pytest.approx(tr["friction_change"], rel=0.2)
+    dr = next(f for f in doc["findings"] if f["axis"] == "y")["parameters"]
+    assert dr["parameter"] == "coulomb"
+    assert dr["rate"] == pytest.approx(truth[("drift", "y")]["rate"], rel=0.2)
+
+
+@pytest.mark.slow
+def test_offset_and_asymmetry_are_reported_ambiguous_when_the_motion_cannot_tell(
+        concealed) -> None:
+    """While the axis moves, a constant force and a Coulomb difference between the
+    directions are the same column; at rest friction is set-valued. So: both names."""
+    s, truth = concealed["offset_y"]
+    doc = explain([s]).document
+    assert len(doc["findings"]) == 1
+    f = doc["findings"][0]
+    assert (f["axis"], f["physics"]) == ("y", "ambiguous")
+    assert set(f["candidates"]) == {"offset", "asymmetry"}
+    value = f["parameters"].get("offset", f["parameters"].get("coulomb_difference", 0) / 2)
+    assert value == pytest.approx(truth[("offset", "y")]["offset"], rel=0.1)
+
+
+@pytest.mark.slow
+def test_actuator_lag_found_with_its_time_constant(concealed) -> None:
+    s, truth = concealed["delay_y"]
+    doc = explain([s]).document
+    assert _findings(doc) == [("y", "delay")]
+    tau = doc["findings"][0]["parameters"]["time_constant"]
+    assert tau == pytest.approx(truth[("delay", "y")]["time_constant"], rel=0.15)
+
+
+def test_json_document_has_the_issue_keys(concealed) -> None:
+    doc = explain([concealed["periodic_x"][0]], candidates=["periodic"]).document
+    assert set(doc) >= {"findings", "nominal", "final", "heldout", "simulation"}
+    f = doc["findings"][0]
+    assert set(f) >= {"axis", "physics", "where", "parameters", "evidence", "fit"}
+    assert set(f["fit"]) == {"rms_before", "rms_after", "heldout_rms_before",
+                             "heldout_rms_after"}
+    assert 0 < doc["nominal"]["relative_error"] < 1  # a fraction
+    json.dumps(doc)  # plain JSON
+
+
+def test_too_short_recording_is_refused_with_the_reason(concealed) -> None:
+    s = concealed["clean_pid"][0]
+    short = s.rows(0, 3000)
+    with pytest.raises(ValueError, match="too short to explain"):
+        explain([short])
+
+
+def test_unexciting_recording_names_the_parameters() -> None:
+    """Constant speed one way: Coulomb and viscous friction are the same constant."""
+    t = np.arange(0.0, 12.0, 0.001)
+    q = np.stack((0.1 + 0.05 * t, 0.2 + 0.03 * t), axis=1)
+    rng = np.random.default_rng(0)
+    f = 5.0 + 20.0 * 0.05 + 0.1 * rng.standard_normal((t.size, 2))
+    s = Samples(t=t, q=q, f=f, axis_names=("x", "y"), source="constant_speed.csv")
+    with pytest.raises(ValueError, match=r"cannot be identified.*coulomb_x") as exc:
+        explain([s])
+    assert "viscous_x" in str(exc.value) and "does not excite" in str(exc.value)
+
+
+def test_prepared_columns_equal_the_identification_regressor(concealed) -> None:
+    from api.machine_config import MachineConfig, model_plan
+
+    s = concealed["clean_pid"][0]
+    spec = model_plan(MachineConfig(), s.axis_names, ("m", "m")).spec()
+    rec = prepare(s.t, s.q, s.f, axis_names=s.axis_names, filters=FilterSettings())
+    ref = regression_data(s.t, s.q, s.f, spec)
+    y = rec.filtered(spec.columns(rec.q, rec.dq, rec.ddq))
+    np.testing.assert_allclose(rec.t_out, ref.t, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(y, ref.y, rtol=1e-9, atol=1e-9 * np.abs(ref.y).max())
+    np.testing.assert_allclose(rec.f_out, ref.f, rtol=1e-9, atol=1e-9 * np.abs(ref.f).max())
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not (REAL / "emps").is_dir(), reason="shared/data/real/emps is absent")
+def test_emps_found_model_beats_nominal_on_the_held_out_record() -> None:
+    """Fit on DATA_EMPS.mat, test on DATA_EMPS_PULSES.mat (the benchmark's cross-test).
+    Published IDIM-LS cross-test error with offset: 5.98 %; measured here 3.3 %."""
+    doc = explain([REAL / "emps" / "DATA_EMPS.mat"],
+                  heldout=[REAL / "emps" / "DATA_EMPS_PULSES.mat"]).document
+    held = doc["heldout"]
+    assert held["kind"] == "recordings"
+    assert held["relative_error_after"] < 0.8 * held["relative_error_before"]
+    assert held["relative_error_after"] < 0.0598
+    assert doc["findings"] and all(f["axis"] == "x" for f in doc["findings"])
+    assert math.isfinite(doc["final"]["relative_error"])
