@@ -8,6 +8,9 @@
   both axes pooled), as box plots.
 * :func:`plot_confusion`: the break / wear / none confusion matrix (counts and row
   percentages).
+* :func:`plot_recordings`: the recordings campaign (mode = "recordings") by recording
+  length, one panel per part: the share of faulted recordings named right, of all
+  recordings answered "not enough data", and of healthy recordings with an alarm.
 """
 
 from __future__ import annotations
@@ -155,3 +158,31 @@ def plot_confusion(result: CampaignResult, path: Path) -> Path:
 
 
 __all__ = ["example_runs", "plot_confusion", "plot_delays", "plot_traces"]
+
+
+def plot_recordings(summary: dict, path: Path) -> Path:
+    """Right / not-enough-data / false-alarm shares by recording length, per part."""
+    parts = summary["parts"]
+    fig, axes = plt.subplots(1, len(parts), figsize=(5.5 * len(parts), 3.8), squeeze=False,
+                             sharey=True)
+    for ax, (part, s) in zip(axes[0], parts.items(), strict=True):
+        by = s["by"]["duration"]
+        durations = [float(k.split()[0]) for k in by]
+        right = [np.nan if b["right"] is None else 100.0 * b["right"] for b in by.values()]
+        nodata = [100.0 * b["not_enough_data"] / b["n"] for b in by.values()]
+        false = [np.nan if not b["healthy"] else 100.0 * b["healthy_with_alarm"] / b["healthy"]
+                 for b in by.values()]
+        ax.plot(durations, right, "o-", color="tab:green", label="faulted: named right")
+        ax.plot(durations, nodata, "s--", color="tab:gray", label='all: "not enough data"')
+        ax.plot(durations, false, "^:", color="tab:red", label="healthy: with an alarm")
+        ax.axhline(95.0, color="tab:green", lw=0.6, alpha=0.5)
+        ax.set_title(f"part {part} ({s['all']['n']} recordings)")
+        ax.set_xlabel("recording length [s]")
+        ax.set_xticks(durations)
+        ax.set_ylim(-3, 103)
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("share [%]")
+    axes[0][0].legend(loc="center right", fontsize=8)
+    fig.suptitle("Single recordings analysed at analyze's defaults (right: kind, axis, "
+                 "parameter, onset within 3 s / 15 s)", fontsize=9)
+    return save_figure(fig, path)

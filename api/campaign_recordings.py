@@ -432,7 +432,7 @@ class RecordingCampaignResult:
 
 
 def run_recordings_campaign(spec: RecordingCampaignSpec, out_dir: str | os.PathLike[str], *,
-                            workers: int | None = None, reuse: bool = True,
+                            workers: int | None = None, reuse: bool = True, plots: bool = True,
                             progress: Progress | None = None) -> RecordingCampaignResult:
     """Generate the set into ``out_dir/recordings``, analyze and score every recording.
 
@@ -508,7 +508,7 @@ def run_recordings_campaign(spec: RecordingCampaignSpec, out_dir: str | os.PathL
     rows.sort(key=lambda r: (PARTS.index(str(r["part"])), int(r["index"])))
     summary = summarize_recordings(rows, spec)
     result = RecordingCampaignResult(spec=spec, rows=tuple(rows), summary=summary, out_dir=out)
-    files = write_recordings_campaign(result)
+    files = write_recordings_campaign(result, plots=plots)
     return RecordingCampaignResult(spec=spec, rows=tuple(rows), summary=summary, out_dir=out,
                                    files=files)
 
@@ -630,8 +630,9 @@ def summarize_recordings(rows: Sequence[Mapping[str, object]],
     }
 
 
-def write_recordings_campaign(result: RecordingCampaignResult) -> tuple[Path, ...]:
-    """runs.csv, runs.parquet, alarms.json and summary.json into the campaign folder."""
+def write_recordings_campaign(result: RecordingCampaignResult, *,
+                              plots: bool = True) -> tuple[Path, ...]:
+    """runs.csv, runs.parquet, alarms.json, recordings.png (if `plots`) and summary.json."""
     out = result.out_dir
     df = result.to_frame()
     paths = []
@@ -645,6 +646,10 @@ def write_recordings_campaign(result: RecordingCampaignResult) -> tuple[Path, ..
     alarms = out / "alarms.json"
     alarms.write_text(dumps({str(r["name"]): r["alarms"] for r in result.rows}))
     paths.append(alarms)
+    if plots and result.rows:
+        from .campaign_plots import plot_recordings
+
+        paths.append(plot_recordings(result.summary, out / "recordings.png"))
     summary = out / "summary.json"
     doc = {**result.summary, "files": [str(p) for p in [*paths, summary]]}
     tmp = summary.with_name(summary.name + ".tmp")

@@ -159,7 +159,8 @@ def _cmd_recordings(args: argparse.Namespace, data: Mapping[str, object] | None)
 
     try:
         result = run_recordings_campaign(spec, args.out, workers=args.workers,
-                                         reuse=not args.fresh, progress=progress)
+                                         reuse=not args.fresh, plots=not args.no_plots,
+                                         progress=progress)
     finally:
         bar.close()
     elapsed = time.perf_counter() - started

@@ -528,7 +528,9 @@ def test_quick_recordings_campaign_end_to_end(quick_recordings) -> None:
     doc, out = quick_recordings
     assert doc["campaign"]["recordings"] == 3 and doc["campaign"]["mode"] == "recordings"
     names = {Path(f).name for f in doc["files"]}
-    assert names == {"runs.csv", "runs.parquet", "alarms.json", "summary.json"}
+    assert names == {"runs.csv", "runs.parquet", "alarms.json", "recordings.png", "summary.json"}
+    png = (out / "recordings.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
     assert (out / "machine.toml").read_text().count("spatial_frequency") == 1
     df = pd.read_parquet(out / "runs.parquet")
     assert len(df) == 3 and len(list((out / "recordings").glob("*.parquet"))) == 3
