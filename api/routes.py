@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import re
 import shutil
+import time
 import uuid
 from typing import Any
 
@@ -96,7 +97,9 @@ def create_machine(body: MachineIn, _: str = _admin, res: Resources = _res) -> d
             raise HTTPException(409, f"machine {body.id!r} exists already")
         conn.execute(machines.insert().values(
             id=body.id, config=json.dumps(json_clean(body.config), allow_nan=False),
-            created=created, mode=None, n_samples=0, version=0,
+            # a version never used before, also by a deleted machine of the same id (a
+            # state cached by another worker process must never match a new machine)
+            created=created, mode=None, n_samples=0, version=time.time_ns(),
             health=initial_health(config)))
         row = conn.execute(sa.select(machines).where(machines.c.id == body.id)).one()
     return _machine_out(row)

@@ -553,7 +553,7 @@ class StreamService:
             "version": version + 1, "mode": state.mode, "t_last": state.t_last,
             "n_samples": state.n_samples, "stream_state": state.dump_stream(),
             "labels": json.dumps(list(state.labels)), "units": json.dumps(list(state.units))}
-        if monitor_changed or changed or alarm_updates or version == 0:
+        if monitor_changed or changed or alarm_updates:
             # the health document changes only with the monitor (t_last is its own column)
             values["health"] = _health_text(state.health(cleared, machine))
         if monitor_changed:
@@ -606,8 +606,9 @@ class StreamService:
         """Consume a samples batch; ``{"accepted": n, "t_last": ...}``."""
         def fn(version: int, state: MachineState, cleared: dict) -> dict:
             rows, changed = state.ingest_samples(t, axes)
+            first = state.n_samples == t.shape[0]  # the axes are known from now on
             self._commit(machine, version, state, cleared, rows, changed,
-                         monitor_changed=bool(rows))
+                         monitor_changed=bool(rows) or first)
             return {"accepted": int(t.shape[0]), "t_last": state.t_last}
         return self._run(machine, fn)
 

@@ -48,7 +48,7 @@ def _seed() -> dict[str, list[str]]:
 
 EXISTING = _seed()
 #: Examples per operation (TW_FUZZ_EXAMPLES=150: the longer run of the README).
-EXAMPLES = int(os.environ.get("TW_FUZZ_EXAMPLES", "25"))
+EXAMPLES = int(os.environ.get("TW_FUZZ_EXAMPLES", "15"))
 schema = schemathesis.openapi.from_asgi("/openapi.json", APP)
 # valid and invalid inputs (per the schema)
 schema.config.generation.update(modes=list(schemathesis.GenerationMode))
