@@ -153,7 +153,7 @@ def serve(store_args: Sequence[str], log: Path, workers: int) -> Iterator[str]:
                                              "--workers", str(workers), *store_args),
                                 stdout=fh, stderr=subprocess.STDOUT)
     try:
-        deadline = time.monotonic() + 60.0
+        deadline = time.monotonic() + 120.0
         while True:
             if proc.poll() is not None:
                 msg = f"torquewatch serve exited with {proc.returncode}:\n{log.read_text()}"
@@ -165,7 +165,7 @@ def serve(store_args: Sequence[str], log: Path, workers: int) -> Iterator[str]:
             except OSError:
                 pass
             if time.monotonic() > deadline:
-                msg = f"torquewatch serve did not answer within 60 s:\n{log.read_text()}"
+                msg = f"torquewatch serve did not answer within 120 s:\n{log.read_text()}"
                 raise RuntimeError(msg)
             time.sleep(0.1)
         yield f"{HOST}:{port}"
