@@ -300,7 +300,7 @@ def _place_runs(runs: Sequence[RunEstimates], window: float,
 
 def _estimate_table(runs: Sequence[RunEstimates], offsets: FloatArray) -> EstimateTable:
     parts: dict[str, list] = {k: [] for k in (
-        "run", "kind", "t_start", "t_end", "theta", "std", "exc", "rel")}
+        "run", "kind", "t_start", "t_end", "theta", "std", "exc", "rel", "speed")}
     for k, r in enumerate(runs):
         if r.n_windows:
             m = r.n_windows
@@ -310,6 +310,8 @@ def _estimate_table(runs: Sequence[RunEstimates], offsets: FloatArray) -> Estima
             parts["std"].append(r.window_std)
             parts["exc"].append(r.window_excitation)
             parts["rel"].append(r.window_relative_error)
+            parts["speed"].append(r.window_speed if r.window_speed is not None
+                                  else np.full(m, np.nan))
             parts["kind"] += ["window"] * m
         else:
             m = 1
@@ -319,6 +321,7 @@ def _estimate_table(runs: Sequence[RunEstimates], offsets: FloatArray) -> Estima
             parts["std"].append(r.std[None])
             parts["exc"].append(r.excitation[None])
             parts["rel"].append(np.array([r.relative_error]))
+            parts["speed"].append(np.array([np.nan if r.speed is None else r.speed]))
             parts["kind"].append("run")
         parts["run"].append(np.full(m, k, dtype=np.int64))
     run = np.concatenate(parts["run"])
@@ -331,6 +334,7 @@ def _estimate_table(runs: Sequence[RunEstimates], offsets: FloatArray) -> Estima
         theta=np.concatenate(parts["theta"]), std=np.concatenate(parts["std"]),
         excitation=np.concatenate(parts["exc"]), relative_error=np.concatenate(parts["rel"]),
         baseline=np.zeros(run.size, dtype=bool), sources=tuple(r.source.path for r in runs),
+        speed=np.concatenate(parts["speed"]),
     )
 
 
@@ -352,6 +356,9 @@ EFFICIENCY = 0.5
 #: Without a configured baseline, at most this fraction of a single recording (or of
 #: a history's runs) is the baseline, so that two thirds remain to be tested.
 BASELINE_SHARE = 1.0 / 3.0
+#: When the first third holds too few excited estimates, the baseline may grow up to
+#: this share of the data (half is then left to test), no further.
+BASELINE_MAX_SHARE = 0.5
 #: The monitor's least number of baseline samples for a noise model (it refuses fewer).
 BASELINE_SAMPLES = MIN_SAMPLES
 
@@ -459,8 +466,10 @@ def _choose_window(config: MachineConfig, plan: ModelPlan, sources: Sequence[Rec
         for r in probes:
             pr = r.probes[k]
             if pr.t_start.size:
+                # windows centred in the stretch (the probe's last one may be cut short
+                # by the record-edge margin; its centre is that of the full window)
                 keep = (np.ones(pr.t_start.size, dtype=bool) if t_end_limit is None
-                        else pr.t_end <= t_end_limit)
+                        else pr.t_start + 0.5 * w <= t_end_limit)
                 exc.append(pr.excitation[keep])
                 std.append(pr.std[keep])
             else:  # a run shorter than the window: its batch estimate
@@ -501,7 +510,7 @@ def _choose_window(config: MachineConfig, plan: ModelPlan, sources: Sequence[Rec
     if rate > 0:
         more = BASELINE_SAMPLES / rate - span_used
         needed = {"baseline_seconds": more,
-                  "recording_seconds": (BASELINE_SAMPLES / rate) / BASELINE_SHARE}
+                  "recording_seconds": (BASELINE_SAMPLES / rate) / BASELINE_MAX_SHARE}
     return WindowChoice(
         window=grid[k], candidates=tuple(rows), span=span_used, enough=False, needed=needed,
         baseline_fits=tuple(probes),
@@ -532,27 +541,35 @@ def _baseline_rows(table: EstimateTable, runs: Sequence[RunEstimates], config: M
         reason = f"[baseline] duration = {d:g} s of the machine config"
         counts = cum[n_rows - 1]
     else:
+        centre = 0.5 * (table.t_start + table.t_end)
         if len(runs) == 1:
             r = runs[0]
-            cap_t = r.t_first + BASELINE_SHARE * (r.t_last - r.t_first)
-            cap = max(1, int(np.count_nonzero(table.t_end <= cap_t)))
+            length = r.t_last - r.t_first
+            cap = max(1, int(np.count_nonzero(centre <= r.t_first + BASELINE_SHARE * length)))
+            most = max(1, int(np.count_nonzero(centre <= r.t_first
+                                               + BASELINE_MAX_SHARE * length)))
             share = "the first third of the recording"
         else:
             n_base_runs = max(1, math.ceil(BASELINE_SHARE * len(runs)))
             cap = max(1, int(np.count_nonzero(table.run < n_base_runs)))
+            most = max(1, int(np.count_nonzero(
+                table.run < max(1, math.floor(BASELINE_MAX_SHARE * len(runs))))))
+            most = max(most, cap)
             share = f"the first third of the runs ({n_base_runs} of {len(runs)})"
         n_rows = cap
         reason = (f"{share}: the motion's slow variations (speed, operating point) must "
                   "be in the healthy reference, and two thirds remain to be tested")
         short = np.nonzero(cum.min(axis=1) >= BASELINE_SAMPLES)[0] if valid.size else []
         if cum[n_rows - 1].min() < BASELINE_SAMPLES:
-            # too few excited estimates in it (a configured window): extend to the
-            # monitor's minimum, or to everything
-            n_rows = int(short[0]) + 1 if len(short) else n
+            # too few excited estimates in it: extend to the monitor's minimum, but to
+            # at most half of the data (half is left to test)
+            n_rows = min(int(short[0]) + 1 if len(short) else n, most)
             if len(runs) > 1:
-                n_rows = int(np.count_nonzero(table.run <= int(table.run[n_rows - 1])))
-            reason += (f"; extended to {n_rows} estimates for {BASELINE_SAMPLES} excited "
-                       "estimates of every monitored parameter (the monitor's minimum)")
+                n_rows = min(most, int(np.count_nonzero(
+                    table.run <= int(table.run[n_rows - 1]))))
+            reason += (f"; extended to {n_rows} estimates (at most half of the data) for "
+                       f"{BASELINE_SAMPLES} excited estimates of every monitored parameter "
+                       "(the monitor's minimum)")
         counts = cum[n_rows - 1]
     n_valid = {ch.key: int(counts[c]) for c, ch in enumerate(channels)}
     short = {k: v for k, v in n_valid.items() if v < BASELINE_SAMPLES}
@@ -563,7 +580,7 @@ def _baseline_rows(table: EstimateTable, runs: Sequence[RunEstimates], config: M
         rate = worst / span if span > 0 else 0.0
         if rate > 0:
             needed = {"baseline_seconds": BASELINE_SAMPLES / rate - span,
-                      "recording_seconds": BASELINE_SAMPLES / rate / BASELINE_SHARE}
+                      "recording_seconds": BASELINE_SAMPLES / rate / BASELINE_MAX_SHARE}
         elif choice.needed is not None:
             needed = dict(choice.needed)
     return BaselineChoice(n_rows=n_rows, reason=reason, enough=not short, n_valid=n_valid,
@@ -599,7 +616,8 @@ def _monitor(table: EstimateTable, runs: Sequence[RunEstimates], offsets: FloatA
     std = table.std
     # a parameter without information in a window (infinite std) counts as not excited
     bad = ~np.isfinite(std)
-    excitation = np.where(bad, 0.0, table.excitation)
+    outside, ranges = _outside_operating_range(table, axes, baseline_n)
+    excitation = np.where(bad | outside, 0.0, table.excitation)
     variance = np.where(bad, 0.0, std * std)
     base_end_t = float(table.t_history[baseline_n - 1])
     info: dict[str, object] = {
@@ -612,6 +630,7 @@ def _monitor(table: EstimateTable, runs: Sequence[RunEstimates], offsets: FloatA
     }
     if base_choice.n_valid is not None:
         info["excited_estimates"] = dict(base_choice.n_valid)
+    info["operating_range"] = ranges
     notes: list[str] = []
     if 2 * baseline_n > table.n_rows and baseline_n < table.n_rows:
         notes.append(f"the baseline takes {baseline_n} of the {table.n_rows} estimates: a change "
@@ -896,6 +915,40 @@ def _gate_on_model(health: dict, alarms: list, runs: Sequence[RunEstimates], kin
             h.pop(k, None)
         out[axis] = h
     return out, [a for a in alarms if a.get("axis") not in withheld]
+
+
+#: An estimate is compared with the baseline only at an operating point the baseline
+#: saw: its RMS speed within the baseline's range widened by this factor (the monitor's
+#: default smallest change, 10 %).
+RANGE_TOLERANCE = 1.1
+
+
+def _outside_operating_range(table: EstimateTable, axes: Sequence[str],
+                             baseline_n: int) -> tuple[FloatArray, dict[str, object]]:
+    """Estimates after the baseline whose RMS speed lies outside the baseline's range
+    (widened by RANGE_TOLERANCE): the (n_rows, n_params) mask of their parameters, and
+    the range with the share of later estimates outside it.
+
+    Where the model fits only approximately (a friction term it leaves out, such as the
+    sqrt term of the default model), the coefficients it fits depend on the speed:
+    compared at a speed the healthy baseline never saw, they would move without any
+    fault. Such estimates are not compared (the monitor treats them as not excited,
+    and health says so)."""
+    mask = np.zeros(table.theta.shape, dtype=bool)
+    speed = table.speed
+    if speed is None or baseline_n < 1 or baseline_n >= table.n_rows:
+        return mask, {}
+    base = speed[:baseline_n]
+    base = base[np.isfinite(base)]
+    if base.size == 0:
+        return mask, {}
+    lo, hi = float(base.min()) / RANGE_TOLERANCE, float(base.max()) * RANGE_TOLERANCE
+    later = speed[baseline_n:]
+    out = ~((later >= lo) & (later <= hi))
+    mask[baseline_n:, :] = out[:, None]
+    return mask, {"speed_low": lo, "speed_high": hi,
+                  "outside_share": float(np.mean(out)) if out.size else 0.0,
+                  "t_outside": [float(x) for x in table.t_history[baseline_n:][out][:1]]}
 
 
 def _channel_unit(parameter: str, axis: str, unit_of: Mapping[str, str]) -> str | None:

@@ -33,7 +33,8 @@ class EstimateTable:
     """The monitored estimates, one row per window (or per run without a window).
 
     Arrays have shape (n_rows,) or (n_rows, n_params); times in the recording's own
-    time base [s] except ``t_history``.
+    time base [s] except ``t_history``; ``speed`` (n_rows,) is the RMS speed of each
+    estimate's stretch [m/s or rad/s] (its operating point), None if unknown.
     """
 
     labels: tuple[str, ...]
@@ -50,11 +51,14 @@ class EstimateTable:
     relative_error: FloatArray
     baseline: np.ndarray
     sources: tuple[str, ...]
+    speed: FloatArray | None = None
 
     def __post_init__(self) -> None:
         for name in ("run", "t", "t_start", "t_end", "t_history", "theta", "std",
-                     "excitation", "relative_error", "baseline"):
-            getattr(self, name).setflags(write=False)
+                     "excitation", "relative_error", "baseline", "speed"):
+            arr = getattr(self, name)
+            if arr is not None:
+                arr.setflags(write=False)
 
     @property
     def n_rows(self) -> int:

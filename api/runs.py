@@ -103,6 +103,12 @@ class RunEstimates:
         autocorrelation rho (the model check reads them).
     window_residual_rms : ndarray, shape (n_windows, n_axes)
         Residual RMS of each window's fit per axis [N or N m].
+    window_speed : ndarray, shape (n_windows,)
+        RMS over each window of the speed |dq| = sqrt(sum over the axes of dq_i^2)
+        (first differences of q) [m/s or rad/s]: the window's operating point. On a
+        circle it is r w whatever the phase, unlike a single axis's RMS velocity.
+    speed : float
+        The same over the whole run.
     probes : tuple of WindowProbe
         The task's probe windows, in its order.
     """
@@ -133,6 +139,8 @@ class RunEstimates:
     residual_rms: FloatArray | None = None
     inflation: FloatArray | None = None
     window_residual_rms: FloatArray | None = None
+    window_speed: FloatArray | None = None
+    speed: float | None = None
     probes: tuple[WindowProbe, ...] = ()
 
     @property
@@ -179,6 +187,11 @@ def _identify(task: IdentifyTask,
     dt = math.nan
     names: tuple[str, ...] = ()
     force_units: tuple[str, ...] = ()
+    # per raw window index j = n // win_raw (the stream's rule): sum of |dq|^2, count
+    win_raw = 1 << 62
+    speed_sum = np.zeros(0)
+    speed_n = np.zeros(0)
+    q_prev = None
     for chunk in iter_source(task.source, task.chunk_rows, units):
         if stream is None:
             names = chunk.axis_names
@@ -198,6 +211,8 @@ def _identify(task: IdentifyTask,
                                   reason="fewer than 2 samples: no sampling period")
             force_units = tuple(chunk.force_units[i] for i in index)
             dt = chunk.dt
+            if task.window is not None:
+                win_raw = max(task.filters.decimation, round(task.window / dt))
             t_first = float(chunk.t[0])
             ref = None if task.reference is None else np.array(task.reference)
             stream = IdentificationStream(
@@ -218,6 +233,17 @@ def _identify(task: IdentifyTask,
             stream.update(t, q, f)
             for p in probes:
                 p.update(t, q, f)
+            # |dq_k|^2 = sum_i ((q_ik - q_i,k-1) / dt)^2, assigned to sample k's window
+            prev = q[:1] if q_prev is None else q_prev
+            v2 = np.sum(np.diff(np.concatenate((prev, q)), axis=0) ** 2, axis=1) / dt**2
+            j = (n + np.arange(t.size)) // win_raw
+            size = int(j[-1]) + 1
+            if size > speed_n.size:
+                speed_sum = np.concatenate((speed_sum, np.zeros(size - speed_n.size)))
+                speed_n = np.concatenate((speed_n, np.zeros(size - speed_n.size)))
+            speed_sum += np.bincount(j, weights=v2, minlength=size)
+            speed_n += np.bincount(j, minlength=size)
+            q_prev = q[-1:]
             t_last = float(t[-1])
             n += int(t.size)
         if progress is not None:
@@ -238,6 +264,13 @@ def _identify(task: IdentifyTask,
     b = result.batch
     w = result.windows
     empty = np.zeros((0, spec.n_params))
+    speed = float(np.sqrt(speed_sum.sum() / max(1.0, float(speed_n.sum()))))
+    if w is None:
+        win_speed = np.zeros(0)
+    else:
+        jw = np.round((w.t_start - t_first) / dt).astype(np.int64) // win_raw
+        jw = np.clip(jw, 0, max(0, speed_n.size - 1))
+        win_speed = np.sqrt(speed_sum[jw] / np.maximum(speed_n[jw], 1.0))
     return RunEstimates(
         source=task.source,
         labels=b.labels,
@@ -266,6 +299,8 @@ def _identify(task: IdentifyTask,
         inflation=b.inflation.copy(),
         window_residual_rms=(np.zeros((0, spec.n_dof)) if w is None
                              else w.residual_rms.copy()),
+        window_speed=win_speed,
+        speed=speed,
         probes=tuple(probe_results),
     )
 

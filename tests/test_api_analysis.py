@@ -271,15 +271,18 @@ FAST = MachineConfig(window=1.0)
 
 
 def test_one_synthetic_run_recovers_its_parameters(tmp_path) -> None:
-    r = analyze([_synthetic(tmp_path / "one.parquet", duration=30.0)], machine_config=FAST,
-                workers=1)
+    r = analyze([_synthetic(tmp_path / "one.parquet", duration=30.0)], workers=1)
     assert r.labels == ("inertia_x", "coulomb_x", "viscous_x")
     got = r.runs[0].theta_dict()
     np.testing.assert_allclose([got["inertia_x"], got["coulomb_x"], got["viscous_x"]],
                                [4.0, 5.0, 20.0], rtol=0.01)
-    assert r.estimates.n_rows == 30 and r.status == {"x": "healthy"}
-    # excitation is relative to the first run's motion: about 1 on the same motion
-    assert 0.8 < float(np.median(r.estimates.excitation)) <= 1.0
+    # at the defaults: 0.3-s windows (the shortest, 10 samples per parameter, already
+    # excited enough), 100 estimates
+    assert r.config.window == pytest.approx(0.3) and r.estimates.n_rows == 100
+    assert r.status == {"x": "healthy"}
+    # excitation is relative to the first run's motion: measured median 0.75 in
+    # 0.3-s windows of this 2-s motion
+    assert 0.6 < float(np.median(r.estimates.excitation)) <= 1.0
 
 
 @pytest.mark.parametrize(
@@ -314,7 +317,10 @@ def test_short_history_reports_not_enough_baseline(tmp_path) -> None:
     r = analyze([_synthetic(tmp_path / "short.csv", duration=8.0)], machine_config=FAST,
                 workers=1)
     assert r.status == {"x": "not_enough_baseline"}
-    assert "nothing is left to test" in " ".join(r.warnings)
+    # 8 one-second windows: the baseline may take at most half (4 s), far from 20
+    assert r.baseline["n_estimates"] <= 4
+    h = r.health["x"]
+    assert h["baseline_needed"] > 10.0 and "more of healthy" in h["reason"]
     assert r.baseline["uncalibrated"]
 
 
