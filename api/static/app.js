@@ -176,7 +176,7 @@
   // One short line on why an axis has no plain healthy / fault answer.
   function statusDetail(h) {
     const parts = [];
-    if (h.status === "not_enough_baseline" && h.baseline_needed !== undefined) {
+    if (h.status === "not_enough_baseline" && h.baseline_needed != null) {
       parts.push(`${fmt(h.baseline_needed, 3)} s of excited motion still needed`);
     }
     if (h.not_excited && typeof h.not_excited === "object") {
