@@ -189,9 +189,18 @@ def _openapi(app: FastAPI) -> dict[str, object]:
     return app.openapi_schema
 
 
+#: GIL switch interval of a server process [s] (Python's default 5 ms): a health read
+#: waiting behind an ingestion computation gets the interpreter after at most this.
+SWITCH_INTERVAL = 0.001
+
+
 def app_from_env() -> FastAPI:
     """The app of one uvicorn worker process: TORQUEWATCH_DATA, TORQUEWATCH_DATABASE,
-    TORQUEWATCH_MAX_BODY, TORQUEWATCH_SQLITE_SYNC (set by ``torquewatch serve``)."""
+    TORQUEWATCH_MAX_BODY, TORQUEWATCH_SQLITE_SYNC (set by ``torquewatch serve``); sets
+    the process's GIL switch interval to :data:`SWITCH_INTERVAL`."""
+    import sys
+
+    sys.setswitchinterval(SWITCH_INTERVAL)
     return create_app(
         data_dir=os.environ.get("TORQUEWATCH_DATA"),
         database=os.environ.get("TORQUEWATCH_DATABASE") or None,
