@@ -123,7 +123,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 #: Modules that register one subcommand each with ``add_parser(subparsers)``.
-_SUBCOMMAND_MODULES: tuple[str, ...] = ("cli_campaign", "cli_analyze", "cli_serve")
+_SUBCOMMAND_MODULES: tuple[str, ...] = ("cli_campaign", "cli_analyze", "cli_serve", "cli_explain")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -86,6 +86,8 @@ MAX_BLOCKS = 8
 MIN_BLOCKS = 4
 #: Samples whose filter window holds a speed below this times v_eps are left out.
 REST_SPEED_FACTOR = 3.0
+#: Candidates whose columns depend on the current model's coefficients.
+_MODEL_DEPENDENT = frozenset({"delay", "drift"})
 #: Most findings reported (greedy steps).
 MAX_FINDINGS = 4
 #: A model parameter whose column keeps less than this fraction of its norm once the
@@ -147,6 +149,7 @@ class _Model:
         self.groups: list[_Group] = []
         self.held_groups: list[list[FloatArray]] = []  # per group: held-out filtered
         self.findings: list[dict[str, object]] = []
+        self.cache: dict[tuple, FloatArray] = {}
         full = [spec.columns(r.q, r.dq, r.ddq) for r in fit]
         self._add("nominal", spec.param_labels, full, [
             r.filtered(spec.columns(r.q, r.dq, r.ddq)) for r in held])
@@ -275,10 +278,24 @@ def _search(model: _Model, cand: Candidate, axis: int,
     ctxs = _contexts(model, axis)
     chunk = 64
     folds = []
+    # columns that do not depend on the current model are computed once per search
+    cacheable = cand.name not in _MODEL_DEPENDENT and len(settings) > 1
+    key = (cand.name, axis)
+    if cacheable and key in model.cache:
+        all_cols = model.cache[key]
+    else:
+        all_cols = None
     for lo in range(0, len(settings), chunk):
-        cols = _axis_columns(cand, ctxs, settings[lo : lo + chunk])
+        if all_cols is not None:
+            cols = all_cols[lo : lo + chunk]
+        else:
+            cols = _axis_columns(cand, ctxs, settings[lo : lo + chunk])
+            if cacheable:
+                model.cache.setdefault(("parts",) + key, []).append(cols)
         g, h = _batched_sums(model, cols, axis)
         folds.append(solve_folds(g, h, model.s))
+    if cacheable and all_cols is None:
+        model.cache[key] = np.concatenate(model.cache.pop(("parts",) + key))
     sse_out = np.concatenate([f.sse_out for f in folds])
     sse_train = np.concatenate([f.sse_train for f in folds])
     sse_in = np.concatenate([f.sse_in for f in folds])

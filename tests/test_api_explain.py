@@ -166,3 +166,20 @@ def test_emps_found_model_beats_nominal_on_the_held_out_record() -> None:
     assert held["relative_error_after"] < 0.0598
     assert doc["findings"] and all(f["axis"] == "x" for f in doc["findings"])
     assert math.isfinite(doc["final"]["relative_error"])
+
+
+@pytest.mark.slow
+def test_cli_explain_writes_report_json_and_plots(concealed, tmp_path, capsys) -> None:
+    from api.cli import main
+
+    s = concealed["periodic_x"][0]
+    path = tmp_path / "rec.csv"
+    s.to_frame().to_csv(path, index=False)
+    out = tmp_path / "out"
+    assert main(["explain", str(path), "--out", str(out), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert [(f["axis"], f["physics"]) for f in doc["findings"]] == [("x", "periodic")]
+    assert (out / "explain.txt").read_text().startswith("Nominal model")
+    assert {p.name for p in out.glob("*.png")} == {"explain_residual_x.png",
+                                                    "explain_residual_y.png",
+                                                    "explain_fit.png"}
