@@ -38,14 +38,13 @@
 
 3. **Identify each run** (:mod:`estimator.identify`, read in chunks, memory flat in
    the length): the batch estimate of the whole run and one estimate per window of
-   ``window`` seconds (default 5 s). A run too short for one window contributes its
-   batch estimate instead; a run too short for any fit (fewer samples than the
-   filters' edge margins and one sample per parameter) is left out of the history
-   with a warning (an error if every run is). Runs are identified in parallel:
-   worker processes on the local cores by default (``workers``), or tasks on a Dask
-   distributed cluster (``scheduler``); the result does not depend on either (each
-   run's arithmetic is the same wherever it runs, and results are put in history
-   order).
+   ``window`` seconds. A run too short for one window contributes its batch estimate
+   instead; a run too short for any fit (fewer samples than the filters' edge margins
+   and one sample per parameter) is left out of the history with a warning (an error
+   if every run is). Runs are identified in parallel: worker processes on the local
+   cores by default (``workers``), or tasks on a Dask distributed cluster
+   (``scheduler``); the result does not depend on either (each run's arithmetic is the
+   same wherever it runs, and results are put in history order).
 
    Excitation: every estimate's excitation is relative to the motion of the first
    run, its first ``reference_duration`` seconds (default 300 s): the reference
@@ -53,13 +52,47 @@
    (:mod:`estimator.excitation`), so 1 means "as informative as the reference run".
    It is measured in a short first pass.
 
+   **The window follows from the data** unless ``[identification] window`` is given.
+   The baseline stretch (below) is identified once more with candidate windows from
+   the shortest admissible one, :data:`SAMPLES_PER_PARAMETER` decimated samples per
+   parameter of the busiest axis (0.3 s at 1 kHz for 3 parameters), in steps of
+   sqrt(2), up to the longest that could give the monitor's 20 baseline samples
+   (and at most :data:`MAX_WINDOW`). Per candidate: the estimates excited in every
+   monitored parameter, and the least median excitation over them. The window is the
+   longest candidate that (a) is not longer than the motion needs: the shortest
+   window whose median excitation reaches :data:`EFFICIENCY` (its estimates keep half
+   the information per sample of long windows; longer ones gain little and locate an
+   onset less finely), and (b) still gives 20 excited estimates of every monitored
+   parameter in the baseline stretch. When no candidate gives 20, the one giving the
+   most is used and health says how much more recording is needed.
+
 4. **Monitor the history** (:func:`monitor.replay_monitor`, one monitored sample per
-   estimate, the estimate's variance as its weight). The baseline is the first
-   stretch of the history: at least ``baseline_fraction`` (default 25 %) of the
-   estimates and at least ``baseline_min_samples`` (default 20, the monitor's
-   minimum for a noise model), extended to whole runs when there are several runs.
-   A history too short for that has its whole length as baseline and reports its
-   parameters as insufficient_excitation (nothing could be tested).
+   estimate, the estimate's variance as its weight). The baseline is, unless
+   ``[baseline]`` says otherwise, **the first third** of a single recording (or of
+   a history's runs, whole runs): the motion's slow variations must be in the healthy
+   reference, and two thirds remain to be tested. If it holds fewer than the
+   monitor's 20 excited estimates of some monitored parameter it grows to at most
+   half of the data; beyond that the axis is ``not_enough_baseline`` with the
+   seconds of healthy, excited recording still needed (extrapolated at the current
+   window's rate of excited estimates: an upper estimate). ``[baseline] duration``
+   gives the stretch in seconds; ``fraction`` / ``min_samples`` the former fixed rule
+   (at least that fraction and that many estimates). Estimates after the baseline are
+   compared only at speeds the baseline saw (the window's RMS speed within the
+   baseline's range widened by 10 %): a model that fits only approximately fits
+   speed-dependent coefficients. ``stale_after`` (unless configured) is a quarter of
+   the baseline stretch, at least twice its longest unexcited stretch and 3 windows.
+
+   Health (INTERFACES.md): ``break`` / ``wear``; ``not_enough_baseline``
+   (``baseline_needed``, ``recording_needed`` [s], ``reason``), also when the
+   baseline's own step test finds a persistent change inside it (a fault in the
+   baseline, :func:`_baseline_steadiness`); ``not_excited`` (``not_excited`` =
+   {parameter: since}) when the latest trusted estimate is older than
+   ``stale_after``; ``model_mismatch`` where the model check (:mod:`api.model_check`,
+   on the baseline's batch fits) fails, and ``not_modelled`` for serial arms read
+   as independent axes (Schunk, KUKA formats): no alarm on those axes. Every axis
+   carries ``t_trusted``, ``stale``, ``stale_after`` and ``model_check``. The
+   values chosen from the data, each with its reason, are ``settings.chosen`` of the
+   report.
 
 5. **Report** (:class:`AnalysisReport`): per axis the health and the trends, every
    alarm with its determination, per run the batch estimate; with ``out_dir`` the
@@ -165,9 +198,9 @@ def analyze(
     >>> f = f + np.random.default_rng(0).normal(0.0, 0.2, f.shape)
     >>> path = pathlib.Path(tempfile.mkdtemp()) / "run.parquet"
     >>> write_recording(Samples(t=t, q=q, f=f, axis_names=("x",)), path)
-    >>> report = analyze([path], workers=1, machine_config=MachineConfig(window=1.0))
-    >>> report.labels, report.estimates.n_rows, report.status
-    (('inertia_x', 'coulomb_x', 'viscous_x'), 30, {'x': 'healthy'})
+    >>> report = analyze([path], workers=1)
+    >>> report.labels, report.config.window, report.estimates.n_rows, report.status
+    (('inertia_x', 'coulomb_x', 'viscous_x'), 0.3, 100, {'x': 'healthy'})
     >>> {k: round(v, 1) for k, v in report.runs[0].theta_dict().items()}
     {'inertia_x': 4.0, 'coulomb_x': 5.0, 'viscous_x': 20.0}
     """
