@@ -145,8 +145,9 @@ def create_key(store_args: Sequence[str], role: str = "admin") -> str:
 
 
 @contextlib.contextmanager
-def serve(store_args: Sequence[str], log: Path, workers: int) -> Iterator[str]:
-    """A running ``torquewatch serve`` on 127.0.0.1; yields its base URL, stops it after."""
+def serve(store_args: Sequence[str], log: Path, workers: int) -> Iterator[tuple[str, int]]:
+    """A running ``torquewatch serve`` on 127.0.0.1; yields (base URL, process id), stops
+    it after."""
     port = free_port()
     with log.open("w") as fh:
         proc = subprocess.Popen(_torquewatch("serve", "--host", HOST, "--port", str(port),
@@ -168,7 +169,7 @@ def serve(store_args: Sequence[str], log: Path, workers: int) -> Iterator[str]:
                 msg = f"torquewatch serve did not answer within 120 s:\n{log.read_text()}"
                 raise RuntimeError(msg)
             time.sleep(0.1)
-        yield f"{HOST}:{port}"
+        yield f"{HOST}:{port}", proc.pid
     finally:
         proc.terminate()
         try:
@@ -338,17 +339,24 @@ def _quantile(xs: Sequence[float], p: float) -> float:
 
 
 def bench_store(name: str, store_args: Sequence[str], bodies: Sequence[bytes],
-                args: argparse.Namespace, tmp: Path) -> list[dict[str, object]]:
-    """Every round of one store on one server."""
+                args: argparse.Namespace, tmp: Path,
+                db_dir: str | None = None) -> list[dict[str, object]]:
+    """Every round of one store on one server (`db_dir`: a PostgreSQL data folder, whose
+    server's CPU time counts with the service's)."""
     rounds = []
     key = create_key(store_args)
-    with serve(store_args, tmp / f"serve-{name}.log", args.workers) as base:
+    with serve(store_args, tmp / f"serve-{name}.log", args.workers) as (base, pid):
         for r in range(args.repeats):
             ids = [f"bench-{r}-{i:02d}" for i in range(args.machines)]
             register(base, key, ids)
+            cpu0 = tree_cpu_seconds(pid) + _database_cpu(db_dir)
+            own0 = time.process_time()
             res = run_load(base, key, ids, bodies[: args.batches],
                            batch_size=args.batch_size, health_clients=args.health_clients,
                            time_limit=args.time_limit, seed=r)
+            res["cpu"] = tree_cpu_seconds(pid) + _database_cpu(db_dir) - cpu0
+            res["cpu_clients"] = time.process_time() - own0
+            res["cpu_per_sample"] = res["cpu"] / max(1, res["samples"])
             # The same machines, now holding their estimates and alarms, without ingestion.
             idle = idle_health(base, key, ids, clients=max(1, args.health_clients),
                                seconds=2.0, seed=r)
@@ -361,7 +369,10 @@ def bench_store(name: str, store_args: Sequence[str], bodies: Sequence[bytes],
                   f"(n = {res['health_n']}); fleet health p50 {res['fleet_p50'] * 1e3:.1f} ms,"
                   f" p99 {res['fleet_p99'] * 1e3:.1f} ms (n = {res['fleet_n']}); machine health"
                   f" without ingestion p50 {res['idle_p50'] * 1e3:.1f} ms, p99 "
-                  f"{res['idle_p99'] * 1e3:.1f} ms (n = {res['idle_n']})", flush=True)
+                  f"{res['idle_p99'] * 1e3:.1f} ms (n = {res['idle_n']}); CPU of the server"
+                  f"{' and database' if name == 'postgresql' else ''} {res['cpu']:.1f} s = "
+                  f"{res['cpu_per_sample'] * 1e6:.1f} us per sample, of the clients "
+                  f"{res['cpu_clients']:.1f} s", flush=True)
             for e in res["errors"][:5]:
                 print(f"    error: {e}", flush=True)
     return rounds
@@ -369,28 +380,61 @@ def bench_store(name: str, store_args: Sequence[str], bodies: Sequence[bytes],
 
 # -- analyze on the same samples ----------------------------------------------------------
 def _analyze_one(path: str) -> float:
+    """CPU time [s] of one analyze of the recording `path` (this process)."""
     from api.analysis import analyze
     from api.machine_config import machine_config_from_mapping
 
     config = machine_config_from_mapping(CONFIG)
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     analyze([path], machine_config=config, workers=1, out_dir=None, plots=False)
-    return time.perf_counter() - t0
+    return time.process_time() - t0
 
 
 def bench_analyze(cols: dict[str, np.ndarray], n_machines: int, tmp: Path,
-                  repeats: int) -> list[float]:
-    """Wall times of analyze over one recording per machine, on a pool of the cores."""
+                  repeats: int) -> tuple[list[float], list[float]]:
+    """Wall times and CPU times of analyze over one recording per machine, on a pool of
+    the cores."""
     paths = [str(write_recording(cols, tmp / f"machine-{i:02d}.parquet"))
              for i in range(n_machines)]
-    walls = []
+    walls, cpus = [], []
     with concurrent.futures.ProcessPoolExecutor(max_workers=_cores()) as pool:
         list(pool.map(_analyze_one, paths[: _cores()]))  # imports and warm-up
         for _ in range(repeats):
             t0 = time.perf_counter()
-            list(pool.map(_analyze_one, paths))
+            cpus.append(sum(pool.map(_analyze_one, paths)))
             walls.append(time.perf_counter() - t0)
-    return walls
+    return walls, cpus
+
+
+def _database_cpu(data_dir: str | None) -> float:
+    return 0.0 if data_dir is None else tree_cpu_seconds(_postmaster_pid(data_dir))
+
+
+def tree_cpu_seconds(pid: int) -> float:
+    """User + system CPU time [s] of process `pid` and its descendants (Linux /proc)."""
+    tick = os.sysconf("SC_CLK_TCK")
+    total = 0.0
+    todo = [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            with open(f"/proc/{p}/stat") as fh:
+                fields = fh.read().rsplit(")", 1)[1].split()
+            # utime, stime, and cutime, cstime: children that ended (reaped), e.g. the
+            # PostgreSQL backends of closed connections
+            total += sum(int(x) for x in fields[11:15]) / tick
+            for task in os.listdir(f"/proc/{p}/task"):
+                with open(f"/proc/{p}/task/{task}/children") as fh:
+                    todo += [int(c) for c in fh.read().split()]
+        except (FileNotFoundError, ProcessLookupError):
+            continue  # exited meanwhile
+    return total
+
+
+def _postmaster_pid(data_dir: str) -> int:
+    """The pid of the PostgreSQL server of `data_dir` (first line of postmaster.pid)."""
+    with open(os.path.join(data_dir, "postmaster.pid")) as fh:
+        return int(fh.readline())
 
 
 def _cores() -> int:
@@ -400,8 +444,9 @@ def _cores() -> int:
         return os.cpu_count() or 1
 
 
-def postgres(fsync: bool) -> str | None:
-    """The URL of a fresh database on the throwaway cluster of tests/_pg.py, or None.
+def postgres(fsync: bool) -> tuple[str, str] | None:
+    """(URL of a fresh database, data folder) on the throwaway cluster of tests/_pg.py, or
+    None.
 
     That cluster runs with ``fsync=off`` (for fast tests); with `fsync` it is restarted
     with ``fsync=on``, as durable as the SQLite store (WAL, ``synchronous=FULL``). The
@@ -416,11 +461,11 @@ def postgres(fsync: bool) -> str | None:
     if url is None:
         print(f"  PostgreSQL skipped: {reason}")
         return None
-    if fsync:
-        import psycopg
+    import psycopg
 
-        with psycopg.connect(url, autocommit=True) as conn:
-            data = conn.execute("SHOW data_directory").fetchone()[0]
+    with psycopg.connect(url, autocommit=True) as conn:
+        data = conn.execute("SHOW data_directory").fetchone()[0]
+    if fsync:
         root = os.path.dirname(data)
         port = url.rsplit(":", 1)[1].split("/")[0]
         prefix = ["runuser", "-u", "postgres", "--"] if os.geteuid() == 0 else []
@@ -430,7 +475,7 @@ def postgres(fsync: bool) -> str | None:
                        check=True, capture_output=True, timeout=120)
         with psycopg.connect(url, autocommit=True) as conn:
             assert conn.execute("SHOW fsync").fetchone()[0] == "on"
-    return _pg.fresh_database(url, "bench_service")
+    return _pg.fresh_database(url, "bench_service"), data
 
 
 def _median(rounds: list[dict[str, object]], key: str) -> float:
@@ -476,31 +521,41 @@ def main(argv: list[str] | None = None) -> int:
                 summary["sqlite"] = bench_store("sqlite", ["--data", str(data)], bodies,
                                                 args, tmp)
             elif store == "postgresql":
-                url = postgres(fsync=args.pg_fsync == "on")
-                if url is not None:
+                cluster = postgres(fsync=args.pg_fsync == "on")
+                if cluster is not None:
+                    url, db_dir = cluster
                     summary["postgresql"] = bench_store("postgresql", ["--database", url],
-                                                        bodies, args, tmp)
+                                                        bodies, args, tmp, db_dir)
             else:
                 parser.error(f"--stores: unknown store {store!r} (sqlite, postgresql)")
-        walls = bench_analyze(cols, args.machines, tmp, args.repeats)
+        walls, cpus = bench_analyze(cols, args.machines, tmp, args.repeats)
     analyze_rate = args.machines * n / statistics.median(walls)
+    analyze_cpu = statistics.median(cpus) / (args.machines * n)
     print(f"  analyze on the same samples ({args.machines} recordings of {n:,} samples, "
           f"{_cores()} processes; median of {len(walls)}): {statistics.median(walls):.2f} s ="
-          f" {analyze_rate:,.0f} samples/s")
+          f" {analyze_rate:,.0f} samples/s; CPU {analyze_cpu * 1e6:.1f} us per sample")
     print(f"  load average (1 min) at the start {load0:.1f}, at the end {os.getloadavg()[0]:.1f}"
           f" on {_cores()} cores (the machine may be shared)")
     print()
-    print(f"medians of {args.repeats} round(s); latencies p50 / p99 [ms]")
-    print("store        samples/s  service/analyze  machine health  fleet health"
-          "  health, no ingestion")
+    used = min(args.workers, _cores())  # cores the server's workers can use
+    print(f"medians of {args.repeats} round(s); latencies p50 / p99 [ms]; CPU per sample [us]"
+          f" (server and database processes; analyze: its processes); 'CPU bound': the rate "
+          f"if the processes had their cores to themselves, {used} / CPU per sample (an upper "
+          f"bound: waits for locks and fsync not counted)")
+    print("store        samples/s  /analyze  machine health  fleet health  health, idle"
+          "  CPU/sample  /analyze  CPU bound")
     for store, rounds in summary.items():
         rate = _median(rounds, "rate")
         ms = {k: _median(rounds, k) * 1e3 for k in ("health_p50", "health_p99", "fleet_p50",
                                                     "fleet_p99", "idle_p50", "idle_p99")}
-        print(f"{store:<11} {rate:>10,.0f}  {rate / analyze_rate:>15.2f}  "
+        cpu = _median(rounds, "cpu_per_sample")
+        print(f"{store:<11} {rate:>10,.0f}  {rate / analyze_rate:>8.2f}  "
               f"{ms['health_p50']:>6.1f} / {ms['health_p99']:<5.1f}"
               f"  {ms['fleet_p50']:>5.1f} / {ms['fleet_p99']:<5.1f}"
-              f"  {ms['idle_p50']:>8.1f} / {ms['idle_p99']:.1f}")
+              f"  {ms['idle_p50']:>5.1f} / {ms['idle_p99']:<5.1f}"
+              f"  {cpu * 1e6:>10.1f}  {analyze_cpu / cpu:>8.2f}  {used / cpu:>9,.0f}")
+    print(f"{'analyze':<11} {analyze_rate:>10,.0f}  {1.0:>8.2f}  {'':>14}  {'':>12}  {'':>12}"
+          f"  {analyze_cpu * 1e6:>10.1f}  {1.0:>8.2f}  {_cores() / analyze_cpu:>9,.0f}")
     return 0
 
 
