@@ -22,11 +22,17 @@ PostgreSQL in a throwaway cluster started by ``tests/_pg.py`` where one can be s
    ``--workers`` processes (default: the usable cores). SQLite is the default store
    (WAL, ``synchronous=FULL``: one fsync per batch); the PostgreSQL cluster is
    restarted with ``fsync=on`` (``--pg-fsync off`` keeps tests/_pg.py's fast setting).
+   Also the CPU time (user + system, from /proc) of the server's processes (and of the
+   PostgreSQL server's) during the round, per sample: with it, the rate the CPU allows
+   when those processes have the workers' cores to themselves (an upper bound that
+   ignores lock and fsync waits), a figure that a busy shared machine does not distort
+   as it does the wall-clock rate.
 3. ``analyze`` (:func:`api.analysis.analyze`, as ``torquewatch analyze`` runs it) on
    the same samples: one Parquet recording per machine holding exactly the samples its
    client posted, analysed by a pool of as many processes as usable cores (analyze
    reads the recordings of one machine; the service's workers likewise share the
-   cores). Reported: samples per second and the service's rate as a ratio of it.
+   cores). Reported: samples per second, CPU time per sample, and the service's figures
+   as ratios of them.
 
 Bounded: at most `--batches` batches per client, and every client stops at
 `--time-limit` seconds (default 120 s) even if the batches are not all posted; the
