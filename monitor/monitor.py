@@ -159,6 +159,7 @@ class _Run:
         self.window_from = 0
         self.g_ret = {1: 0.0, -1: 0.0}
         self.ret_start = {1: -1, -1: -1}
+        self.pending = {1: -1, -1: -1}
         self.value = math.nan
         self.excitation = math.nan
         self.gated = False
@@ -194,6 +195,7 @@ class _Run:
             "window_from": self.window_from,
             "g_ret": [self.g_ret[1], self.g_ret[-1]],
             "ret_start": [self.ret_start[1], self.ret_start[-1]],
+            "pending": [self.pending[1], self.pending[-1]],
             "value": _enc(self.value),
             "excitation": _enc(self.excitation),
             "gated": self.gated,
@@ -217,6 +219,8 @@ class _Run:
         run.window_from = int(d["window_from"])
         run.g_ret = {1: float(d["g_ret"][0]), -1: float(d["g_ret"][1])}
         run.ret_start = {1: int(d["ret_start"][0]), -1: int(d["ret_start"][1])}
+        pend = d.get("pending", [-1, -1])
+        run.pending = {1: int(pend[0]), -1: int(pend[1])}
         run.value = _dec(d["value"])
         run.excitation = _dec(d["excitation"])
         run.gated = bool(d["gated"])
@@ -626,8 +630,8 @@ class Monitor:
         run.last_label, run.last_t = label, t
         run.cusum_state, run.trend_state = cs, ts
         _events(self._book, ch, cb, run, cs.alarm, cs.direction,
-                run.cusum_offset + cs.onset, n, t, cs.z, ts, self.settings.window_samples,
-                changed)
+                run.cusum_offset + cs.onset, n, t, cs.z, (cs.g_up, cs.g_down), ts,
+                self.settings.window_samples, changed)
 
     def _diagnosis(self, i: int) -> Diagnosis:
         ch = self.channels[i]
@@ -780,14 +784,33 @@ class Monitor:
 
 
 def _events(book: AlarmBook, ch: Channel, cb: ChannelBaseline, run: _Run, alarm: bool,
-            direction: int, onset_n: int, n: int, t: float, z: float,
+            direction: int, onset_n: int, n: int, t: float, z: float, g: tuple[float, float],
             trend: TrendState | None, window_samples: int, changed: list[Alarm]) -> None:
-    """Detection and clearing for one monitored sample (shared with the batch path)."""
+    """Detection and clearing for one monitored sample (shared with the batch path).
+
+    A detection the book does not accept (its change does not reach min_change yet) is
+    pending: it is offered again on every following sample, with its onset, while the
+    CUSUM statistic of its direction stays above zero (`g` = (g_up, g_down)), so that
+    a growing change is alarmed as soon as it reaches min_change rather than at the
+    next crossing of the restarted statistic.
+    """
     if alarm:
         changed.extend(book.detect(ch, cb, t=t, direction=direction, onset_n=onset_n,
                                    n_now=n, window=run.window(window_samples), trend=trend))
         run.g_ret[direction] = 0.0
         run.ret_start[direction] = -1
+        accepted = book.is_active(ch, "up" if direction > 0 else "down")
+        run.pending[direction] = -1 if accepted else onset_n
+    for d in (1, -1):
+        if run.pending[d] < 0 or (alarm and d == direction):
+            continue
+        if (g[0] if d > 0 else g[1]) <= 0.0:
+            run.pending[d] = -1
+            continue
+        changed.extend(book.detect(ch, cb, t=t, direction=d, onset_n=run.pending[d],
+                                   n_now=n, window=run.window(window_samples), trend=trend))
+        if book.is_active(ch, "up" if d > 0 else "down"):
+            run.pending[d] = -1
     for d in (1, -1):
         if (alarm and d == direction) or not book.is_active(ch, "up" if d > 0 else "down"):
             continue

@@ -195,6 +195,7 @@ class _BatchRun:
     def __init__(self, x: FloatArray) -> None:
         self.g_ret = {1: 0.0, -1: 0.0}
         self.ret_start = {1: -1, -1: -1}
+        self.pending = {1: -1, -1: -1}
         self.window_from = 0
         self.n_now = 0
         self._x = x.tolist()
@@ -387,12 +388,14 @@ def replay_monitor(
             zl = z.tolist()
             for k in range(d_idx.size):
                 alarm = dirs[k] != 0
-                if not alarm and not (rec.active[1] or rec.active[-1]):
+                if not alarm and not (rec.active[1] or rec.active[-1]
+                                      or run.pending[1] >= 0 or run.pending[-1] >= 0):
                     continue
                 rec.bin = int(d_idx[k])
                 run.n_now = offset + k
                 _events(rec, ch, cb, run, alarm, dirs[k], offset + onsets[k], offset + k,
-                        float(bins.t[d_idx[k]]), zl[k], None, settings.window_samples, [])
+                        float(bins.t[d_idx[k]]), zl[k], (gu[k], gd[k]), None,
+                        settings.window_samples, [])
             for e in rec.events:
                 events.append((e[0], c, len(events), e, len(windows) - 1))
         events.sort(key=lambda e: (e[0], e[1], e[2]))

@@ -243,3 +243,19 @@ def test_resume_in_the_middle_of_an_event_is_exact(xy_labels, xy_nominal, xy_bas
     assert len(straight.alarms) == 1 and straight.alarms[0].side_effects
     assert resumed.alarms == straight.alarms and resumed.to_json() == straight.to_json()
     assert resumed.health() == straight.health()
+
+
+def test_a_ramp_is_alarmed_once_its_change_reaches_min_change(xy_labels, xy_nominal,
+                                                              xy_baseline, make_estimates):
+    # coulomb_x rises 0.02 N/s from 30 s; min_change 0.5 N is reached at 55 s. Earlier
+    # detections stay pending and are offered again on every sample: the alarm comes when
+    # the change with its interval reaches 0.5 N (measured: at a true rise of 0.38-0.58 N)
+    t = np.arange(0.0, 90.0, 0.01)
+    for seed in range(5):
+        truth = np.tile(xy_nominal, (t.size, 1))
+        truth[:, 1] *= 1.0 + 0.004 * np.maximum(t - 30.0, 0.0)
+        res = replay_monitor(t, make_estimates(np.random.default_rng(seed), t, truth),
+                             xy_labels, baseline=xy_baseline)
+        assert [(a.parameter, str(a.kind)) for a in res.alarms] == [("coulomb", "wear")]
+        rise = 0.02 * (res.alarms[0].detected_at - 30.0)
+        assert 0.3 <= rise <= 0.7 and _reaches(res.alarms[0])
