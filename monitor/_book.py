@@ -232,7 +232,8 @@ class AlarmBook:
                 info["onset_n"] = onset_fit_n
         elif record.kind is FaultKind.WEAR and not enough_before and window.n.size >= 3:
             # the onset has left the window: keep kind and onset, follow the ramp
-            update.update(self._wear_refresh(channel, baseline, window, direction))
+            update.update(self._wear_refresh(channel, baseline, window, direction,
+                                             record))
         self.records[idx] = replace(record, **update)
         return [self._publish(self._event_of(idx))]
 
@@ -287,17 +288,22 @@ class AlarmBook:
         return alarm
 
     def _wear_refresh(self, channel: Channel, baseline: ChannelBaseline, window: Window,
-                      direction: int) -> dict[str, object]:
-        """Slope, current value and remaining life of an old wear alarm (line fit)."""
+                      direction: int, record: Alarm) -> dict[str, object]:
+        """Slope, current value, magnitude and remaining life of an old wear alarm (line
+        fit; the value before and its interval are kept)."""
         z = self._z
         level, level_std, slope, slope_std = fit_line(
             window.t, window.x, baseline.reference, weights=window.w, starts=window.start)
         mean = baseline.reference.mean
         limit = self.settings.limit_for(channel, mean, direction,
                                         baseline.design.min_change_used)
+        lo, hi = record.value_before_interval
         return {
             "value_after": level,
             "value_after_interval": (level - z * level_std, level + z * level_std),
+            "magnitude": level - record.value_before,
+            "magnitude_interval": _interval(level - record.value_before, 0.5 * (hi - lo),
+                                            z * level_std),
             "slope": slope,
             "slope_interval": (slope - z * slope_std, slope + z * slope_std),
             "relative_change": (level - mean) / abs(mean) if mean != 0 else None,
