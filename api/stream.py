@@ -707,9 +707,16 @@ def _upsert_alarms(conn, machine: str, changed: Sequence, cleared: Mapping[str, 
 
 
 def _health_text(health: Mapping[str, object]) -> str:
-    """The cached health document: health and open alarms (JSON text)."""
-    return json.dumps(json_clean({"health": health["health"], "alarms": health["alarms"]}),
-                      allow_nan=False, separators=(",", ":"))
+    """The cached health document: health and open alarms (JSON text).
+
+    The monitor's dicts are JSON-ready already (finite floats or None), so they are
+    dumped as they are; only where that fails (a NaN, a numpy integer) the document is
+    cleaned first (api._json.json_clean: half a millisecond per batch otherwise)."""
+    doc = {"health": health["health"], "alarms": health["alarms"]}
+    try:
+        return json.dumps(doc, allow_nan=False, separators=(",", ":"))
+    except (ValueError, TypeError):
+        return json.dumps(json_clean(doc), allow_nan=False, separators=(",", ":"))
 
 
 def initial_health(config: MachineConfig) -> str:
