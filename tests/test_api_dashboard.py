@@ -32,6 +32,9 @@ from fastapi.testclient import TestClient
 
 from api.dashboard import STATIC_FILES, router, static_file
 
+# tests/ is on sys.path under pytest (rootdir conftest, prepend import mode)
+from _service_data import BREAK_CONFIG, BREAK_T, batches, break_recording  # isort: skip
+
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = Path("/usr/bin/chromium")
 CHROMEDRIVER = Path("/usr/bin/chromedriver")
@@ -197,11 +200,6 @@ def _chromium() -> Iterator[object]:
 
 
 def _post_batches(http: httpx.Client, samples, lo: float, hi: float) -> int:
-    sys.path.insert(0, str(Path(__file__).parent))
-    try:
-        from _service_data import batches
-    finally:
-        sys.path.pop(0)
     sel = (samples.t >= lo) & (samples.t < hi)
     n = 0
     part = type(samples)(t=samples.t[sel], q=samples.q[sel], f=samples.f[sel],
@@ -222,12 +220,6 @@ def test_dashboard_shows_the_break_and_acknowledges_it(tmp_path: Path) -> None:
     )
     from selenium.webdriver.common.by import By
     from selenium.webdriver.support.ui import WebDriverWait
-
-    sys.path.insert(0, str(Path(__file__).parent))
-    try:
-        from _service_data import BREAK_CONFIG, BREAK_T, break_recording
-    finally:
-        sys.path.pop(0)
 
     data = tmp_path / "data"
     # The simulation (numpy, a few seconds) and the processes start side by side; the
