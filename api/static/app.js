@@ -491,7 +491,7 @@
       s += ` (${a.relative_change >= 0 ? "+" : ""}${fmt(100 * a.relative_change, 3)} %)`;
     }
     if (a.kind === "wear" && a.slope !== null && a.slope !== undefined) {
-      s += `, ${fmt(a.slope, 3)}${unit ? ` ${unit}` : ""}/s`;
+      s += `, ${a.slope >= 0 ? "+" : ""}${fmt(a.slope, 3)}${unit ? ` ${unit}` : ""} per s`;
     }
     return s;
   }
@@ -519,7 +519,17 @@
       cell(tr, a.parameter ?? "");
       cell(tr, statusBadge(a.kind));
       cell(tr, fmt(a.onset, 6), "num");
-      cell(tr, alarmChange(a), "num");
+      const change = cell(tr, alarmChange(a), "num");
+      const life = a.remaining_life;
+      if (a.kind === "wear" && life && typeof life === "object") {
+        const unit = unitOf(a.parameter, a.axis, state.configs.get(a.machine));
+        const rl = document.createElement("div");
+        rl.className = "help";
+        const span = (x) => (x === null || x === undefined ? "∞" : fmt(x, 3));
+        rl.textContent = `remaining life ${span(life.value)} s (${span(life.low)} to ` +
+          `${span(life.high)} s) to ${fmt(life.limit)}${unit ? ` ${unit}` : ""}`;
+        change.appendChild(rl);
+      }
       const part = cell(tr, a.part ?? "");
       if (Array.isArray(a.causes) && a.causes.length) {
         const c = document.createElement("div");
