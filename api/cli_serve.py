@@ -88,10 +88,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--database", help="database URL, e.g. postgresql://user@host:5432/db")
     p.add_argument("--workers", type=int, default=1, help="worker processes")
     p.add_argument("--max-body", type=int, default=None, help="largest JSON body [bytes]")
-    p.add_argument("--sqlite-sync", choices=("full", "normal"), default="full",
+    p.add_argument("--sqlite-sync", choices=("full", "normal"),
+                   default=os.environ.get("TORQUEWATCH_SQLITE_SYNC", "full"),
                    help="SQLite: full = every commit synced to disk (survives a power cut; "
                    "default), normal = WAL without a sync per commit (a killed process "
-                   "loses nothing; faster)")
+                   "loses nothing; faster); default $TORQUEWATCH_SQLITE_SYNC or full")
     p.add_argument("--log-level", default="warning")
     p.set_defaults(func=_cmd_serve)
 
