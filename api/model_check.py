@@ -30,11 +30,12 @@ model leaves out its sqrt friction and periodic disturbance) under a PID with
 nominal feed-forward, a PD with feed-forward, a plain PD and the adaptive
 controller, each on the circle, the circle at varying speed, point-to-point moves
 with dwell and a multi-sine (16 recordings, 32 axes, seed 11; zero alarms), the
-largest figures were e = 0.145 and s = 0.142 (a plain PD on point-to-point moves,
-axis y, whose dwells the smooth-sign Coulomb model fits worst) and no estimate was
-inadmissible (least theta / std = +14.7). EMPS (real, a prismatic drive that the
-model fits: published IDIM-LS relative error 7 %) gives e = 0.076, s = 0.066. The
-thresholds sit above the largest healthy figure with a margin of 1.7 and 1.4:
+largest figures were e = 0.141 and s = 0.138 (a plain PD on point-to-point moves,
+axis x, whose dwells the smooth-sign Coulomb model fits worst; checked on the
+baseline's fits) and no estimate was inadmissible (least theta / std = +14.7).
+EMPS (real, a prismatic drive that the model fits: published IDIM-LS relative error
+7 %) gives e = 0.076, s = 0.066. The
+thresholds sit above the largest healthy figure with a margin of 1.8 and 1.45:
 RELATIVE_ERROR_MAX = 0.25, STRUCTURED_ERROR_MAX = 0.2; a model that misses a quarter
 of the force, or a fifth systematically, is not one whose coefficients name a worn
 part. (The real serial arms, read as independent axes, reach e = 0.94 on KUKA A3
