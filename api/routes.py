@@ -204,7 +204,8 @@ async def machine_health(machine: str, _: str = _read, res: Resources = _res) ->
             machines.c.id == machine)).first()
     if row is None:
         raise HTTPException(404, f"machine {machine!r} is not registered")
-    head = json.dumps({"machine": machine, "t_last": row.t_last}, allow_nan=False)
+    head = json.dumps({"machine": machine, "t_last": row.t_last}, allow_nan=False,
+                      separators=(",", ":"))
     return Response(head[:-1] + "," + row.health[1:], media_type="application/json")
 
 
