@@ -268,7 +268,7 @@ def idle_health(base: str, key: str, ids: Sequence[str], *, clients: int, second
     for th in threads:
         th.join()
     return {"idle_p50": _quantile(lat_machine, 0.50), "idle_p99": _quantile(lat_machine, 0.99),
-            "idle_n": len(lat_machine), "errors": errors}
+            "idle_n": len(lat_machine), "idle_fleet_n": len(lat_fleet), "errors": errors}
 
 
 def run_load(base: str, key: str, ids: Sequence[str], bodies: Sequence[bytes], *,
@@ -364,10 +364,18 @@ def bench_store(name: str, store_args: Sequence[str], bodies: Sequence[bytes],
             res["cpu_clients"] = time.process_time() - own0
             res["cpu_per_sample"] = res["cpu"] / max(1, res["samples"])
             # The same machines, now holding their estimates and alarms, without ingestion.
+            cpu1 = tree_cpu_seconds(pid) + _database_cpu(db_dir)
             idle = idle_health(base, key, ids, clients=max(1, args.health_clients),
                                seconds=2.0, seed=r)
+            cpu_read = (tree_cpu_seconds(pid) + _database_cpu(db_dir) - cpu1) / max(
+                1, idle["idle_n"] + idle["idle_fleet_n"])
             res["errors"] += idle.pop("errors")
             res.update(idle)
+            # Ingestion alone: the round's CPU less its health reads at the idle cost per read.
+            n_reads = res["health_n"] + res["fleet_n"]
+            res["cpu_read"] = cpu_read
+            res["cpu_ingest_per_sample"] = max(0.0, res["cpu"] - n_reads * cpu_read) / max(
+                1, res["samples"])
             rounds.append(res)
             print(f"  {name} round {r + 1}: {res['samples']:,} samples in {res['wall']:.2f} s"
                   f" = {res['rate']:,.0f} samples/s; machine health p50 "
@@ -377,8 +385,10 @@ def bench_store(name: str, store_args: Sequence[str], bodies: Sequence[bytes],
                   f" without ingestion p50 {res['idle_p50'] * 1e3:.1f} ms, p99 "
                   f"{res['idle_p99'] * 1e3:.1f} ms (n = {res['idle_n']}); CPU of the server"
                   f"{' and database' if name == 'postgresql' else ''} {res['cpu']:.1f} s = "
-                  f"{res['cpu_per_sample'] * 1e6:.1f} us per sample, of the clients "
-                  f"{res['cpu_clients']:.1f} s", flush=True)
+                  f"{res['cpu_per_sample'] * 1e6:.1f} us per sample ("
+                  f"{res['cpu_ingest_per_sample'] * 1e6:.1f} us for ingestion, less "
+                  f"{res['health_n'] + res['fleet_n']} reads at {res['cpu_read'] * 1e3:.2f} ms"
+                  f"), of the clients {res['cpu_clients']:.1f} s", flush=True)
             for e in res["errors"][:5]:
                 print(f"    error: {e}", flush=True)
     return rounds
@@ -545,7 +555,8 @@ def main(argv: list[str] | None = None) -> int:
     print()
     used = min(args.workers, _cores())  # cores the server's workers can use
     print(f"medians of {args.repeats} round(s); latencies p50 / p99 [ms]; CPU per sample [us]"
-          f" (server and database processes; analyze: its processes); 'CPU bound': the rate "
+          f" of ingestion (server and database processes, less the health reads; analyze: its"
+          f" processes); 'CPU bound': the rate "
           f"if the processes had their cores to themselves, {used} / CPU per sample (an upper "
           f"bound: waits for locks and fsync not counted)")
     print("store        samples/s  /analyze  machine health  fleet health  health, idle"
@@ -554,7 +565,7 @@ def main(argv: list[str] | None = None) -> int:
         rate = _median(rounds, "rate")
         ms = {k: _median(rounds, k) * 1e3 for k in ("health_p50", "health_p99", "fleet_p50",
                                                     "fleet_p99", "idle_p50", "idle_p99")}
-        cpu = _median(rounds, "cpu_per_sample")
+        cpu = _median(rounds, "cpu_ingest_per_sample")
         print(f"{store:<11} {rate:>10,.0f}  {rate / analyze_rate:>8.2f}  "
               f"{ms['health_p50']:>6.1f} / {ms['health_p99']:<5.1f}"
               f"  {ms['fleet_p50']:>5.1f} / {ms['fleet_p99']:<5.1f}"
