@@ -532,18 +532,21 @@ def main(argv: list[str] | None = None) -> int:
         tmp = Path(tmp_text)
         stores = [s.strip() for s in args.stores.split(",") if s.strip()]
         for store in stores:
-            if store == "sqlite":
-                data = tmp / "data-sqlite"
-                summary["sqlite"] = bench_store("sqlite", ["--data", str(data)], bodies,
-                                                args, tmp)
-            elif store == "postgresql":
-                cluster = postgres(fsync=args.pg_fsync == "on")
-                if cluster is not None:
-                    url, db_dir = cluster
-                    summary["postgresql"] = bench_store("postgresql", ["--database", url],
-                                                        bodies, args, tmp, db_dir)
-            else:
-                parser.error(f"--stores: unknown store {store!r} (sqlite, postgresql)")
+            try:
+                if store == "sqlite":
+                    data = tmp / "data-sqlite"
+                    summary["sqlite"] = bench_store("sqlite", ["--data", str(data)], bodies,
+                                                    args, tmp)
+                elif store == "postgresql":
+                    cluster = postgres(fsync=args.pg_fsync == "on")
+                    if cluster is not None:
+                        url, db_dir = cluster
+                        summary["postgresql"] = bench_store(
+                            "postgresql", ["--database", url], bodies, args, tmp, db_dir)
+                else:
+                    parser.error(f"--stores: unknown store {store!r} (sqlite, postgresql)")
+            except RuntimeError as exc:  # a server that did not start: the other stores run
+                print(f"  {store}: no figures: {exc}", flush=True)
         walls, cpus = bench_analyze(cols, args.machines, tmp, args.repeats)
     analyze_rate = args.machines * n / statistics.median(walls)
     analyze_cpu = statistics.median(cpus) / (args.machines * n)
