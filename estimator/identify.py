@@ -1137,6 +1137,38 @@ class IdentificationStream:
             filters=self.filters,
         )
 
+    def set_excitation_reference(self, reference: FloatArray) -> None:
+        """Measure the excitation of the windows taken from now on against `reference`.
+
+        A stream cannot read ahead for its reference motion (``analyze`` uses the first
+        run's first 300 s); the service fixes it once its baseline is complete, from the
+        batch fit of the baseline's samples (u_i / n per parameter, as
+        ``excitation * column_mean_square``). Windows are evaluated when taken, so every
+        window taken after this call uses it.
+
+        Parameters
+        ----------
+        reference : ndarray, shape (n_params,)
+            Unique information per sample of each parameter, > 0.
+
+        Examples
+        --------
+        >>> from estimator.regressor import ModelStructure
+        >>> structure = ModelStructure(axis_names=("x",), spatial_frequency=(50.0,))
+        >>> stream = IdentificationStream(structure, dt=1e-3)
+        >>> stream.set_excitation_reference(np.ones(stream.spec.n_params))
+        >>> stream.set_excitation_reference(np.ones(2))
+        Traceback (most recent call last):
+        ...
+        ValueError: excitation_reference must have shape (6,), got (2,)
+        """
+        ref = as_array(reference, "excitation_reference", ndim=1)
+        p = self.spec.n_params
+        if ref.shape != (p,):
+            msg = f"excitation_reference must have shape ({p},), got {ref.shape}"
+            raise ValueError(msg)
+        self._reference = ref.copy()
+
     def take_windows(self) -> WindowedResult:
         """The windows completed since the previous call, handed over and dropped.
 
