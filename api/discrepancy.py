@@ -47,6 +47,7 @@ import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 from scipy.optimize import minimize_scalar
@@ -81,11 +82,16 @@ Z_MIN = 3.0
 #: Paired block test below which two candidates are reported as ambiguous.
 Z_SEPARATE = 2.0
 #: Shortest held-out block [s] and largest number of blocks.
-MIN_BLOCK = 1.0
+MIN_BLOCK = 0.5
+MIN_BLOCK_SAMPLES = 80
 MAX_BLOCKS = 8
 MIN_BLOCKS = 4
+#: Least fraction of moving samples for an axis to be explained.
+MIN_MOVING = 0.25
 #: Samples whose filter window holds a speed below this times v_eps are left out.
 REST_SPEED_FACTOR = 3.0
+#: Settings of a long grid kept by the screen for the cross-validated search.
+SCREEN_KEEP = 40
 #: Candidates whose columns depend on the current model's coefficients.
 _MODEL_DEPENDENT = frozenset({"delay", "drift"})
 #: Most findings reported (greedy steps).
@@ -149,7 +155,7 @@ class _Model:
         self.groups: list[_Group] = []
         self.held_groups: list[list[FloatArray]] = []  # per group: held-out filtered
         self.findings: list[dict[str, object]] = []
-        self.cache: dict[tuple, FloatArray] = {}
+        self.cache: dict[tuple, dict[int, FloatArray]] = {}
         full = [spec.columns(r.q, r.dq, r.ddq) for r in fit]
         self._add("nominal", spec.param_labels, full, [
             r.filtered(spec.columns(r.q, r.dq, r.ddq)) for r in held])
@@ -171,10 +177,20 @@ class _Model:
         self.s = block_sums(f, f, self.blocks)[..., 0, 0]
         lab = self.blocks.label
         self.indicator = (lab[None, :] == np.arange(self.blocks.n_blocks)[:, None]).astype(float)
+        self._weighted: dict[int, FloatArray] = {}
+        self._full: dict[int, FloatArray] = {}
         fold = solve_folds(self.g[None], self.h[None], self.s)
         self.theta = fold.theta[0]
         self.cv = fold.sse_out[0]  # (K, n_dof)
         self.sse_in = fold.sse_in[0]
+
+    def weighted_x(self, axis: int) -> FloatArray:
+        """(K, P, N): the model's columns on `axis`, times each block's weights."""
+        if axis not in self._weighted:
+            b = self.indicator * self.blocks.weight[:, axis][None, :]
+            self._weighted[axis] = np.ascontiguousarray(
+                (b[:, :, None] * self.x[None, :, axis, :]).transpose(0, 2, 1))
+        return self._weighted[axis]
 
     @property
     def x(self) -> FloatArray:
@@ -185,7 +201,9 @@ class _Model:
         return tuple(label for g in self.groups for label in g.labels)
 
     def full(self, r: int) -> FloatArray:
-        return np.concatenate([g.full[r] for g in self.groups], axis=-1)
+        if r not in self._full:
+            self._full[r] = np.concatenate([g.full[r] for g in self.groups], axis=-1)
+        return self._full[r]
 
     def held_x(self, r: int) -> FloatArray:
         return np.concatenate([g[r] for g in self.held_groups], axis=-1)
@@ -236,13 +254,13 @@ def _batched_sums(model: _Model, cols: FloatArray, axis: int) -> tuple[FloatArra
     """Block sums of [model | candidate] for S settings of columns (S, N, k) on `axis`:
     g (S, K, n_dof, P+k, P+k), h (S, K, n_dof, P+k)."""
     b = model.indicator * model.blocks.weight[:, axis][None, :]  # (K, N)
-    xa = model.x[:, axis, :]  # (N, P)
-    fa = model.f_out[:, axis]
     n_s, _, k = cols.shape
     kk, n_dof, p = model.g.shape[0], model.g.shape[1], model.g.shape[2]
-    gxc = np.einsum("kn,np,snc->skpc", b, xa, cols, optimize=True)
-    gcc = np.einsum("kn,sna,snc->skac", b, cols, cols, optimize=True)
-    hc = np.einsum("kn,n,snc->skc", b, fa, cols, optimize=True)
+    xbt = model.weighted_x(axis)  # (K, P, N): block-weighted model columns, transposed
+    gxc = np.matmul(xbt[None], cols[:, None])  # (S, K, P, k)
+    cb = b[None, :, :, None] * cols[:, None]  # (S, K, N, k)
+    gcc = np.matmul(np.swapaxes(cb, -1, -2), cols[:, None])  # (S, K, k, k)
+    hc = np.matmul(b[None] * model.f_out[:, axis][None, None, :], cols)  # (S, K, k)
     g = np.zeros((n_s, kk, n_dof, p + k, p + k))
     g[:, :, :, :p, :p] = model.g[None]
     g[:, :, axis, :p, p:] = gxc
@@ -276,26 +294,32 @@ def _search(model: _Model, cand: Candidate, axis: int,
     if not settings:
         return None
     ctxs = _contexts(model, axis)
-    chunk = 64
+    full_settings = settings
+    index = list(range(len(settings)))
+    if len(settings) > SCREEN_KEEP:
+        # screen a long grid by the in-sample reduction of the current residual that each
+        # setting's columns give alone, evaluated on the fitted samples' states (no FIR:
+        # the grids keep the columns inside the fitted band); the kept settings are then
+        # searched inside the folds (the calibration ran the same procedure)
+        coarse = [_decimated_context(c) for c in ctxs]
+        rough = np.stack([np.concatenate([cand.columns(c, st) for c in coarse])
+                          for st in settings])
+        index = _screen(model, rough, axis).tolist()
+        settings = [settings[i] for i in index]
+    # filtered columns of settings that do not depend on the current model are kept
+    # for the later greedy steps
+    store = model.cache.setdefault((cand.name, axis), {}) if (
+        cand.name not in _MODEL_DEPENDENT) else {}
+    todo = [i for i in index if i not in store]
+    if todo:
+        fresh = _axis_columns(cand, ctxs, [full_settings[i] for i in todo])
+        for i, cols in zip(todo, fresh, strict=True):
+            store[i] = cols
+    all_cols = np.stack([store[i] for i in index])
     folds = []
-    # columns that do not depend on the current model are computed once per search
-    cacheable = cand.name not in _MODEL_DEPENDENT and len(settings) > 1
-    key = (cand.name, axis)
-    if cacheable and key in model.cache:
-        all_cols = model.cache[key]
-    else:
-        all_cols = None
-    for lo in range(0, len(settings), chunk):
-        if all_cols is not None:
-            cols = all_cols[lo : lo + chunk]
-        else:
-            cols = _axis_columns(cand, ctxs, settings[lo : lo + chunk])
-            if cacheable:
-                model.cache.setdefault(("parts",) + key, []).append(cols)
-        g, h = _batched_sums(model, cols, axis)
+    for lo in range(0, len(settings), 64):
+        g, h = _batched_sums(model, all_cols[lo : lo + 64], axis)
         folds.append(solve_folds(g, h, model.s))
-    if cacheable and all_cols is None:
-        model.cache[key] = np.concatenate(model.cache.pop(("parts",) + key))
     sse_out = np.concatenate([f.sse_out for f in folds])
     sse_train = np.concatenate([f.sse_train for f in folds])
     sse_in = np.concatenate([f.sse_in for f in folds])
@@ -322,8 +346,8 @@ def _search(model: _Model, cand: Candidate, axis: int,
     setting = dict(settings[best])
     theta = thetas[best]
     sse_after = float(sse_in[best, axis])
-    setting, theta, sse_after = _refine(model, cand, axis, settings, best, setting, theta,
-                                        sse_after)
+    setting, theta, sse_after = _refine(model, cand, axis, full_settings, best, setting,
+                                        theta, sse_after)
     coef = theta[model.x.shape[-1]:]
     physical = all(
         c.sign == 0 or np.sign(v) == c.sign
@@ -357,6 +381,27 @@ def _within_bounds(model: _Model, name: str, axis: int, coef: FloatArray) -> boo
     if name == "compliance" and inertia is not None:
         return abs(float(coef[0])) <= 1.2 * inertia
     return True
+
+
+def _decimated_context(ctx: Context) -> Context:
+    """The context on the fitted samples' states (q, dq, ddq at the outputs)."""
+    rec = ctx.rec
+    view = SimpleNamespace(q=rec.q_out, dq=rec.dq_out, ddq=rec.ddq_out, t=rec.t_out,
+                           dt=rec.dt * rec.decimation)
+    return replace(ctx, rec=view, model_full=ctx.model_full[rec.index])
+
+
+def _screen(model: _Model, cols: FloatArray, axis: int) -> np.ndarray:
+    """Indices of the SCREEN_KEEP settings whose columns (S, N, k) best reduce the current
+    residual of `axis` alone (in-sample, weights of the used samples), in grid order."""
+    w = model.indicator.sum(axis=0) * model.blocks.weight[:, axis]
+    r = (model.f_out[:, axis] - (model.x @ model.theta)[:, axis]) * w
+    a = np.einsum("snk,snl->skl", cols * w[None, :, None], cols)
+    b = np.einsum("snk,n->sk", cols, r)
+    # a setting whose columns vanish on the used samples scores 0 (regularized solve)
+    a = a + (1e-12 * np.einsum("skk->s", a) + 1e-200)[:, None, None] * np.eye(a.shape[-1])
+    score = np.einsum("sk,sk->s", b, np.linalg.solve(a, b[..., None])[..., 0])
+    return np.sort(np.argsort(-score)[:SCREEN_KEEP])
 
 
 def _fit_setting(model: _Model, cand: Candidate, axis: int,
@@ -690,24 +735,34 @@ def explain(
     fit = [prep(s) for s in fit_samples]
     held = [prep(s) for s in held_samples]
     total_time = sum(float(r.t_out[-1] - r.t_out[0]) for r in fit)
-    k = int(min(MAX_BLOCKS, total_time // MIN_BLOCK))
+    n_total = sum(r.n_out for r in fit)
+    # a block must be long in time (residuals correlate over fractions of a second) and
+    # in fitted samples (the guards of 2 x 10 samples at each boundary must be small)
+    k = int(min(MAX_BLOCKS, total_time // MIN_BLOCK, n_total // MIN_BLOCK_SAMPLES))
     if k < MIN_BLOCKS:
-        msg = (f"{where}: too short to explain: {total_time:.3g} s of fitted samples give "
-               f"{k} held-out blocks of {MIN_BLOCK:g} s; need at least {MIN_BLOCKS} "
-               f"({MIN_BLOCKS * MIN_BLOCK:g} s plus the filter edges)")
+        msg = (f"{where}: too short to explain: {total_time:.3g} s ({n_total} fitted "
+               f"samples) give {k} held-out blocks of at least {MIN_BLOCK:g} s and "
+               f"{MIN_BLOCK_SAMPLES} samples; need at least {MIN_BLOCKS} (record longer, "
+               "give several recordings, or lower [filters] decimation)")
         raise ValueError(msg)
     v_rest = REST_SPEED_FACTOR * spec.structure.v_eps
     blocks = make_blocks(fit, k, [r.moving(v_rest) for r in fit])
     share = (blocks.weight * (blocks.label >= 0)[:, None]).mean(axis=0)
-    if np.any(share < 0.25):
-        slow = [names[i] for i in np.flatnonzero(share < 0.25)]
-        msg = (f"{where}: too little motion to explain on axes {slow}: fewer than a quarter "
-               f"of the fitted samples move faster than {v_rest:.3g} m/s (friction at rest "
-               "is set-valued, so samples near rests are not used)")
+    slow = [names[i] for i in np.flatnonzero(share < MIN_MOVING)]
+    if len(slow) == len(names):
+        msg = (f"{where}: too little motion to explain on axes {slow}: fewer than "
+               f"{MIN_MOVING:.0%} of the fitted samples move faster than {v_rest:.3g} m/s "
+               "(friction at rest is set-valued, so samples near rests are not used)")
         raise ValueError(msg)
     model = _Model(spec, fit, held, blocks)
     _check_identifiable(model, where)
-    axes_idx = list(range(len(names))) if axes is None else [names.index(a) for a in axes]
+    if axes is not None:
+        unknown_axes = [a for a in axes if a not in names]
+        if unknown_axes:
+            msg = f"axes {unknown_axes} are not in the model; it has {list(names)}"
+            raise ValueError(msg)
+    axes_idx = [i for i, a in enumerate(names)
+                if (axes is None or a in axes) and a not in slow]
     wanted = list(CANDIDATES) if candidates is None else list(candidates)
     nominal_theta = dict(zip(model.labels, model.theta.tolist(), strict=True))
     nominal_x = model.x
@@ -797,6 +852,8 @@ def explain(
         "criterion": {"gain_min": GAIN_MIN, "z_min": Z_MIN, "z_separate": Z_SEPARATE,
                       "rule": "block-wise cross-validation"},
         "recordings": [r.source for r in fit],
+        "not_explained": {a: f"fewer than {MIN_MOVING:.0%} of its samples move faster than "
+                             f"{v_rest:.3g} [m/s or rad/s]" for a in slow},
         "heldout_recordings": [r.source for r in held],
         "timing": {"total": time.perf_counter() - started, "per_candidate": timing},
         "searched": searched,

@@ -116,6 +116,8 @@ class PreparedRecord:
         object.__setattr__(self, "dq_out", self.dq[idx])
         object.__setattr__(self, "ddq_out", self.ddq[idx])
         object.__setattr__(self, "f_out", self.filtered(self.f))
+        # smooth signs sgn(v) per (axis, v_eps), computed once (columns reuse them)
+        object.__setattr__(self, "_sign_cache", {})
 
     @property
     def n_out(self) -> int:
@@ -310,7 +312,14 @@ class AxisSummary:
 
 
 def _sg(ctx: Context) -> FloatArray:
-    return np.tanh(ctx.rec.dq[:, ctx.axis] / ctx.v_eps)
+    rec = ctx.rec
+    cache = getattr(rec, "_sign_cache", None)
+    if cache is None:
+        return np.tanh(rec.dq[:, ctx.axis] / ctx.v_eps)
+    key = (ctx.axis, ctx.v_eps)
+    if key not in cache:
+        cache[key] = np.tanh(rec.dq[:, ctx.axis] / ctx.v_eps)
+    return cache[key]
 
 
 def _stribeck_columns(ctx: Context, s: Mapping[str, float]) -> FloatArray:
