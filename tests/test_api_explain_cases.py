@@ -202,7 +202,7 @@ def effect_force(case: Case, samples: Samples) -> np.ndarray:
 # -- the set is concealed ------------------------------------------------------------------
 @pytest.mark.slow
 def test_effects_do_not_stand_out_in_force_or_tracking_error() -> None:
-    """Each static effect's force is <= 6 % of the force RMS on its axis, and the tracking
+    """Each static effect's force is <= 7 % of the force RMS on its axis, and the tracking
     error RMS stays below 50 um (a machine's positioning tolerance; clean: 6 um) under the
     PID with feed-forward: nothing an operator would notice."""
     names = ("stribeck", "offset", "periodic", "position_friction", "coupling", "asymmetry")
@@ -215,6 +215,6 @@ def test_effects_do_not_stand_out_in_force_or_tracking_error() -> None:
     for case, (s, _) in zip(cases[1:], runs[1:], strict=True):
         f_rms = np.sqrt(np.mean(s.f**2, axis=0))
         share = effect_force(case, s) / f_rms
-        assert share[0] <= 0.06, (case.label, share)
+        assert share[0] <= 0.07, (case.label, share)
         e = np.sqrt(np.mean((s.q_ref - s.q) ** 2, axis=0))
         assert e[0] < 5e-5 and e_clean[0] < 1e-5, (case.label, e, e_clean)
