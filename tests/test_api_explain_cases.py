@@ -129,7 +129,7 @@ def effect_overrides(name: str, axis: str, scale: float, plant: PlantParams,
         return ({}, (GradualWear(axis=axis, parameter="coulomb", t_start=0.0, rate=rate),),
                 {"parameter": "coulomb", "rate": rate})
     if name == "asymmetry":
-        d, dv = 2.0 * size * s, 0.3 * a.viscous_pos * s
+        d, dv = 1.2 * size * s, 0.15 * a.viscous_pos * s
         return ({"coulomb_pos": a.coulomb_pos + d / 2, "coulomb_neg": a.coulomb_neg - d / 2,
                  "viscous_pos": a.viscous_pos + dv / 2, "viscous_neg": a.viscous_neg - dv / 2},
                 (), {"coulomb_difference": d, "viscous_difference": dv})
