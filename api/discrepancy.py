@@ -75,7 +75,10 @@ from .machine_config import MachineConfig, load_machine_config, model_plan
 
 #: Held-out gain a candidate must exceed (fraction of the axis's held-out SSE).
 GAIN_MIN = 0.05
-#: Held-out SSE a candidate must remove, as a fraction of the axis's force sum of squares.
+#: Held-out SSE a candidate must remove, as a fraction of the axis's force sum of squares:
+#: twice the largest share any candidate of that name removed on clean recordings (with
+#: a passing gain), at least SHARE_FLOOR (``python bench/bench_explain.py --calibrate``).
+SHARE_FLOOR = 2e-5
 SHARE_MIN = 2.5e-4
 #: Block consistency a candidate must exceed (mean block improvement / its std error).
 Z_MIN = 3.0
@@ -835,6 +838,7 @@ def explain(
                             "heldout_rms_before": _rms(res.sse_cv_before, model, i),
                             "heldout_rms_after": _rms(float(res.cv_sse.sum()), model, i)},
                 })
+    simulation = _simulation(model, config, fit_samples[0], where)
     final_pred = np.einsum("nip,p->ni", model.x, model.theta)
     rel_final = _relative(model.f_out, final_pred, wts)
     held_after = _held_relative(model) if held else _cv_relative(model)
@@ -847,7 +851,7 @@ def explain(
         "heldout": {"relative_error_before": held_before, "relative_error_after": held_after,
                     "kind": "recordings" if held else "time_blocks",
                     "n_blocks": blocks.n_blocks},
-        "simulation": None,
+        "simulation": simulation,
         "location": location,
         "criterion": {"gain_min": GAIN_MIN, "z_min": Z_MIN, "z_separate": Z_SEPARATE,
                       "rule": "block-wise cross-validation"},
@@ -958,6 +962,7 @@ def _finding(model: _Model, best: CandidateFit,
     if rivals:
         out["best_candidate"] = best.name
     out["_key"] = (best.name, axis)
+    out["_setting"] = dict(best.setting)
     out["held_full"] = held_full
     model.findings.append(out)
     return out
@@ -970,6 +975,193 @@ def _held_axis_rms(model: _Model, axis: int) -> float:
         num += float(np.sum((rec.f_out[:, axis] - pred[:, axis]) ** 2))
         n += rec.n_out
     return math.sqrt(num / max(n, 1))
+
+
+# -- simulation check ------------------------------------------------------------------------
+#: Controller kinds of the machine config's ``[controller]`` table and their keys.
+CONTROLLER_KEYS: dict[str, dict[str, str]] = {
+    "cascade_pp": {
+        "kp": "position-loop gain [1/s]",
+        "kv": "velocity-loop gain [drive unit per m/s]",
+        "force_gain": "force per drive unit [N per unit], default 1",
+        "saturation": "limit of the drive signal [drive unit], default none",
+    },
+    "pid": {
+        "kp": "[N/m]", "ki": "[N/(m s)], default 0", "kd": "[N s/m], default 0",
+        "force_limit": "[N], default none",
+    },
+}
+_SIMULATED = frozenset({"stribeck", "offset", "periodic", "position_friction", "asymmetry",
+                        "coupling", "drift", "delay"})
+
+
+@dataclass(frozen=True, kw_only=True)
+class ControllerSpec:
+    """The machine's own controller for the simulation check (validated ``[controller]``).
+
+    ``cascade_pp`` (EMPS, SOURCE.md): u = kp kv (q_ref - q) - kv dq, dq the backward
+    difference of q, u clipped to +-saturation, f = force_gain u. ``pid``: f = kp e +
+    ki int e + kd (dq_ref - dq), e = q_ref - q, clipped to +-force_limit. Gains are one
+    value or one per axis.
+
+    Examples
+    --------
+    >>> c = controller_from_config({"kind": "cascade_pp", "kp": 160.18, "kv": 243.45,
+    ...                             "force_gain": 35.15, "saturation": 10.0}, 1)
+    >>> c.kind, float(c.gains["kp"][0])
+    ('cascade_pp', 160.18)
+    >>> controller_from_config({"kind": "pi"}, 1)
+    Traceback (most recent call last):
+    ...
+    ValueError: [controller] kind must be one of ['cascade_pp', 'pid'], got 'pi'
+    """
+
+    kind: str
+    gains: dict[str, FloatArray]
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready dict."""
+        return {"kind": self.kind, **{k: v.tolist() for k, v in self.gains.items()}}
+
+
+def controller_from_config(table: Mapping[str, object], n_dof: int,
+                           where: str = "machine config") -> ControllerSpec:
+    """Validate the ``[controller]`` table (see :data:`CONTROLLER_KEYS`)."""
+    kind = table.get("kind")
+    if kind not in CONTROLLER_KEYS:
+        msg = f"[controller] kind must be one of {sorted(CONTROLLER_KEYS)}, got {kind!r}"
+        raise ValueError(msg)
+    known = CONTROLLER_KEYS[str(kind)]
+    unknown = sorted(set(table) - set(known) - {"kind"})
+    if unknown:
+        msg = f"{where}: [controller] unknown key(s) {unknown} for kind {kind!r}; known: " + (
+            ", ".join(f"{k} {u}" for k, u in known.items()))
+        raise ValueError(msg)
+    defaults = {"force_gain": 1.0, "saturation": math.inf, "ki": 0.0, "kd": 0.0,
+                "force_limit": math.inf}
+    gains = {}
+    for key in known:
+        if key not in table and key not in defaults:
+            msg = f"{where}: [controller] kind {kind!r} needs {key} {known[key]}"
+            raise ValueError(msg)
+        raw = table.get(key, defaults.get(key))
+        try:
+            arr = np.broadcast_to(np.asarray(raw, dtype=np.float64), (n_dof,)).copy()
+        except (TypeError, ValueError):
+            msg = (f"{where}: [controller] {key} must be a number or {n_dof} numbers "
+                   f"{known[key]}, got {raw!r}")
+            raise ValueError(msg) from None
+        if np.any(np.isnan(arr)) or np.any(arr < 0):
+            msg = f"{where}: [controller] {key} must be >= 0 {known[key]}, got {raw!r}"
+            raise ValueError(msg)
+        gains[key] = arr
+    return ControllerSpec(kind=str(kind), gains=gains)
+
+
+def simulate_check(model: _Model, samples: Samples, controller: ControllerSpec,
+                   n_groups: int) -> dict[str, object]:
+    """Simulate the identified model driven like `samples` (its q_ref) under `controller`.
+
+    The model (its first `n_groups` column groups: 1 = nominal) is integrated with
+    semi-implicit Euler at the recording's dt: ddq = (f_act - rest(q, dq, t)) / M,
+    with M the inertia estimate and rest the other columns at the state; a ``delay``
+    finding makes f_act the first-order lag of the controller's f. The loop over
+    samples is sequential by nature (closed loop). Returns the position error and
+    force error of the simulation against the recording.
+    """
+    spec = model.spec
+    names = spec.axis_names
+    idx = [samples.axis_names.index(a) for a in names]
+    q_ref = samples.q_ref[:, idx]
+    q_rec, f_rec = samples.q[:, idx], samples.f[:, idx]
+    n, n_dof = q_rec.shape
+    dt = samples.dt
+    theta = model.theta
+    labels = model.labels
+    inertia = np.array([theta[labels.index(f"inertia_{a}")] for a in names])
+    p_nom = spec.n_params
+    groups = model.findings[: n_groups - 1]
+    lags = np.zeros(n_dof)
+    statics = []
+    col = p_nom
+    for f in groups:
+        cand = CANDIDATES[f["_key"][0]]
+        k = cand.n_columns
+        if cand.name == "delay":
+            lags[f["_key"][1]] = max(float(theta[col]), 0.0)
+        else:
+            statics.append((cand, f["_key"][1], f["_setting"], theta[col : col + k]))
+        col += k
+    dq_ref = np.gradient(q_ref, dt, axis=0)
+    q = q_rec[0].copy()
+    v = np.zeros(n_dof)
+    q_prev = q.copy()
+    f_act = f_rec[0].copy()
+    integral = np.zeros(n_dof)
+    q_sim = np.empty((n, n_dof))
+    f_sim = np.empty((n, n_dof))
+    g = controller.gains
+    alpha = np.where(lags > 0, -np.expm1(-dt / np.where(lags > 0, lags, 1.0)), 1.0)
+    zero = np.zeros((1, n_dof))
+    base = theta[:p_nom].copy()
+    base[[labels.index(f"inertia_{a}") for a in names]] = 0.0
+    ddq = np.zeros(n_dof)
+    for k in range(n):  # closed loop: each step needs the previous one
+        dq_meas = (q - q_prev) / dt if k else np.zeros(n_dof)
+        e = q_ref[k] - q
+        if controller.kind == "cascade_pp":
+            u = g["kp"] * g["kv"] * e - g["kv"] * dq_meas
+            f = g["force_gain"] * np.clip(u, -g["saturation"], g["saturation"])
+        else:
+            integral += dt * e
+            f = g["kp"] * e + g["ki"] * integral + g["kd"] * (dq_ref[k] - dq_meas)
+            f = np.clip(f, -g["force_limit"], g["force_limit"])
+        f_act = f_act + alpha * (f - f_act)
+        rest = spec.columns(q[None], v[None], zero)[0] @ base
+        for cand, axis, setting, coef in statics:
+            ctx = SimpleNamespace(rec=SimpleNamespace(q=q[None], dq=v[None], ddq=ddq[None],
+                                                      t=np.array([samples.t[k]]), dt=dt),
+                                  axis=axis, v_eps=spec.structure.v_eps, t_mid=model.t_mid,
+                                  model_full=None, theta=theta)
+            if cand.name == "drift":
+                kk = int(setting["parameter"])
+                y = spec.columns(q[None], v[None], ddq[None])[0, axis, kk]
+                rest[axis] += coef[0] * (samples.t[k] - model.t_mid) * y
+                continue
+            rest[axis] += float(cand.columns(ctx, setting)[0] @ coef)
+        q_sim[k], f_sim[k] = q, f
+        ddq = (f_act - rest) / inertia
+        q_prev = q
+        v = v + dt * ddq
+        q = q + dt * v
+    err = q_sim - q_rec
+    return {
+        "position_rms": float(np.sqrt(np.mean(err**2))),
+        "position_max": float(np.abs(err).max()),
+        "position_relative_error": float(np.linalg.norm(err) / np.linalg.norm(q_rec)),
+        "force_relative_error": float(np.linalg.norm(f_sim - f_rec) / np.linalg.norm(f_rec)),
+    }
+
+
+def _simulation(model: _Model, config: MachineConfig, samples: Samples,
+                where: str) -> dict[str, object] | None:
+    if config.controller is None:
+        return None
+    spec = model.spec
+    if samples.q_ref is None:
+        return {"skipped": "the recording has no reference position q_ref to drive it"}
+    if spec.structure.mechanism != "cartesian" or any(
+            f"inertia_{a}" not in model.labels for a in spec.axis_names):
+        return {"skipped": "the simulation check needs a cartesian model with inertia"}
+    ctl = controller_from_config(config.controller, spec.n_dof, where)
+    skipped = [f["_key"][0] for f in model.findings if f["_key"][0] not in _SIMULATED]
+    before = simulate_check(model, samples, ctl, 1)
+    after = simulate_check(model, samples, ctl, 1 + len(model.findings))
+    out: dict[str, object] = {"controller": ctl.to_dict(), "recording": samples.source,
+                              "before": before, "after": after}
+    if skipped:
+        out["not_simulated"] = skipped
+    return out
 
 
 # -- report ----------------------------------------------------------------------------------
@@ -1019,5 +1211,6 @@ def _fmt(v: object) -> str:
     return str(v)
 
 
-__all__ = ["GAIN_MIN", "Z_MIN", "Z_SEPARATE", "ExplainResult", "explain", "format_report",
+__all__ = ["CONTROLLER_KEYS", "ControllerSpec", "controller_from_config", "simulate_check",
+           "GAIN_MIN", "Z_MIN", "Z_SEPARATE", "ExplainResult", "explain", "format_report",
            "locate"]

@@ -2,6 +2,7 @@
 
     python bench/bench_explain.py            # speed: 30 s, 1 kHz, two axes; time per candidate
     python bench/bench_explain.py --table    # confusion table on the concealed set (minutes)
+    python bench/bench_explain.py --calibrate  # thresholds from clean recordings (minutes)
 
 The concealed set is tests/test_api_explain_cases.py (seeded; the cases here use seeds
 the tests do not use). Prints plain text; the README quotes it.
@@ -85,14 +86,48 @@ def table(scales: tuple[float, ...], task: str, duration: float) -> None:
         print(f"  {true:18s} {got}")
 
 
+def calibrate(seeds: tuple[int, ...], duration: float) -> None:
+    """Largest held-out gain and removed SSE share of every candidate on clean recordings
+    of every controller and task (first greedy step), and the thresholds they give."""
+    from test_api_explain_cases import TASKS
+
+    import api.discrepancy as d
+
+    cases = [Case(controller=c, task=t, seed=s, duration=duration)
+             for c in CONTROLLERS for t in TASKS for s in seeds]
+    worst: dict[str, tuple[float, float, str]] = {}
+    n_found = 0
+    for case, (samples, _) in zip(cases, generate(cases), strict=True):
+        doc = explain([samples]).document
+        n_found += len(doc["findings"])
+        for key, v in doc["searched"][0].items():
+            name = key.rsplit("_", 1)[0]
+            share = v["share"] if (v["gain"] > d.GAIN_MIN
+                                   and v["gain_robust"] > 0.5 * d.GAIN_MIN) else 0.0
+            g, sh, _ = worst.get(name, (-1.0, 0.0, ""))
+            worst[name] = (max(g, v["gain"]), max(sh, share),
+                           case.label if share > sh else worst.get(name, (0, 0, ""))[2])
+    print(f"{len(cases)} clean recordings ({len(CONTROLLERS)} controllers x {len(TASKS)} "
+          f"tasks x seeds {seeds}, {duration:g} s each); findings with the current "
+          f"thresholds: {n_found}")
+    print(f"{'candidate':18s} {'max gain':>9s} {'max share (gain passing)':>25s}  "
+          f"{'threshold = max(2 x share, floor)':>34s}  worst case")
+    for name, (g, sh, where) in sorted(worst.items()):
+        print(f"{name:18s} {g:9.3f} {sh:25.2e}  {max(2 * sh, d.SHARE_FLOOR):34.1e}  {where}")
+
+
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--table", action="store_true")
+    parser.add_argument("--calibrate", action="store_true")
+    parser.add_argument("--seeds", default="100,101")
     parser.add_argument("--scales", default="1.0")
     parser.add_argument("--task", default="varying_circle")
     parser.add_argument("--duration", type=float, default=16.0)
     args = parser.parse_args()
-    if args.table:
+    if args.calibrate:
+        calibrate(tuple(int(x) for x in args.seeds.split(",")), args.duration)
+    elif args.table:
         table(tuple(float(x) for x in args.scales.split(",")), args.task, args.duration)
     else:
         speed()

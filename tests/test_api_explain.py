@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 from test_api_explain_cases import Case, generate
 
-from api.discrepancy import GAIN_MIN, explain
+from api.discrepancy import GAIN_MIN, controller_from_config, explain
+from api.machine_config import machine_config_from_mapping
 from estimator.candidates import prepare
 from estimator.identify import FilterSettings, regression_data
 from plant.recording import Samples
@@ -158,14 +159,63 @@ def test_prepared_columns_equal_the_identification_regressor(concealed) -> None:
 def test_emps_found_model_beats_nominal_on_the_held_out_record() -> None:
     """Fit on DATA_EMPS.mat, test on DATA_EMPS_PULSES.mat (the benchmark's cross-test).
     Published IDIM-LS cross-test error with offset: 5.98 %; measured here 3.3 %."""
+    config = machine_config_from_mapping({"controller": {
+        "kind": "cascade_pp", "kp": 160.18, "kv": 243.45, "force_gain": 35.15065188,
+        "saturation": 10.0}})  # the EMPS loop of its SOURCE.md
     doc = explain([REAL / "emps" / "DATA_EMPS.mat"],
-                  heldout=[REAL / "emps" / "DATA_EMPS_PULSES.mat"]).document
+                  heldout=[REAL / "emps" / "DATA_EMPS_PULSES.mat"],
+                  machine_config=config).document
     held = doc["heldout"]
     assert held["kind"] == "recordings"
     assert held["relative_error_after"] < 0.8 * held["relative_error_before"]
     assert held["relative_error_after"] < 0.0598
     assert doc["findings"] and all(f["axis"] == "x" for f in doc["findings"])
     assert math.isfinite(doc["final"]["relative_error"])
+    # simulation check: the model under the EMPS cascade loop, driven by the reference
+    sim = doc["simulation"]
+    assert sim["after"]["force_relative_error"] < sim["before"]["force_relative_error"]
+    assert sim["after"]["force_relative_error"] < 0.058  # published simulation: 5.8 %
+    assert sim["after"]["position_relative_error"] < 1.38e-4  # published: 0.0138 %
+
+
+@pytest.mark.parametrize(("table", "match"), [
+    ({"kind": "pi", "kp": 1.0}, "kind must be one of"),
+    ({"kind": "cascade_pp", "kp": 1.0}, "needs kv"),
+    ({"kind": "pid", "kp": 1.0, "kv": 2.0}, r"unknown key\(s\) \['kv'\]"),
+    ({"kind": "pid", "kp": -1.0}, "kp must be >= 0"),
+    ({"kind": "pid", "kp": [1.0, 2.0, 3.0]}, "must be a number or 2 numbers"),
+])
+def test_controller_table_is_validated(table, match) -> None:
+    with pytest.raises(ValueError, match=match):
+        controller_from_config(table, 2)
+
+
+def test_simulation_check_reproduces_a_model_matched_recording() -> None:
+    """A recording made by the model itself under the configured PID: the simulation
+    check's position and force errors are ~0 (the integrator's, 1e-6)."""
+    dt, n = 1e-3, 6000
+    t = np.arange(n) * dt
+    q_ref = (0.1 * np.sin(2 * np.pi * 0.5 * t) + 0.05 * np.sin(2 * np.pi * 1.3 * t))[:, None]
+    m, fc, fv, kp, kd = 4.0, 5.0, 15.0, 4000.0, 120.0
+    q, v, qp = np.zeros(n), 0.0, 0.0
+    f = np.zeros(n)
+    x = q_ref[0, 0]
+    dq_ref = np.gradient(q_ref[:, 0], dt)
+    for k in range(n):  # the same discretization as the check
+        dq_m = (x - qp) / dt if k else 0.0
+        f[k] = kp * (q_ref[k, 0] - x) + kd * (dq_ref[k] - dq_m)
+        q[k] = x
+        acc = (f[k] - fc * np.tanh(v / 1e-3) - fv * v) / m
+        qp = x
+        v += dt * acc
+        x += dt * v
+    s = Samples(t=t, q=q[:, None], f=f[:, None], q_ref=q_ref, axis_names=("x",),
+                source="model.csv")
+    config = machine_config_from_mapping({"controller": {"kind": "pid", "kp": kp, "kd": kd}})
+    doc = explain([s], machine_config=config).document
+    sim = doc["simulation"]
+    assert sim["before"]["position_relative_error"] < 1e-3
+    assert sim["before"]["force_relative_error"] < 0.05
 
 
 @pytest.mark.slow
