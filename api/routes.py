@@ -1,9 +1,9 @@
 """The REST endpoints under /v1 (and ``GET /healthz``, without key).
 
 Roles: reading needs read; ingestion, acknowledgement, clearing and uploads need write;
-machine registration and deletion need admin. Errors: 401 / 403 (key), 404 (unknown
-machine, alarm or job), 409 (existing id, alarm not active), 413 (body over the
-limit), 422 (bad input, naming the field and index).
+machine registration and deletion and key management need admin. Errors: 401 / 403
+(key), 404 (unknown machine, alarm, job or key), 409 (existing id, alarm not active),
+413 (body over the limit), 422 (bad input, naming the field and index).
 """
 
 from __future__ import annotations
@@ -33,6 +33,7 @@ from pydantic import BaseModel, ValidationError
 
 from ._json import json_clean
 from .deps import Resources, require, resources
+from .keys import create_key, list_keys, revoke_key
 from .machine_config import machine_config_from_mapping
 from .schemas import (
     MACHINE_ID,
@@ -43,6 +44,8 @@ from .schemas import (
     FleetHealth,
     Healthz,
     JobOut,
+    KeyIn,
+    KeyOut,
     MachineHealth,
     MachineIn,
     MachineOut,
@@ -69,6 +72,34 @@ def unprocessable(loc: tuple, msg: str) -> HTTPException:
 def healthz(res: Resources = _res) -> dict[str, object]:
     """Liveness: the service answers and its store is reachable (no key needed)."""
     return {"status": "ok", "schema_version": res.store.schema_version()}
+
+
+# -- keys ---------------------------------------------------------------------------------
+@v1.post("/keys", status_code=201, response_model=KeyOut, tags=["keys"])
+def post_key(body: KeyIn, _: str = _admin, res: Resources = _res) -> dict:
+    """Create an API key (the answer holds the key, once; it is stored hashed)."""
+    try:
+        name, key = create_key(res.store, body.role, body.name)
+    except ValueError as exc:
+        raise HTTPException(409, str(exc)) from None
+    (rec,) = [k for k in list_keys(res.store) if k["name"] == name]
+    return {**rec, "key": key}
+
+
+@v1.get("/keys", response_model=list[KeyOut], tags=["keys"])
+def get_keys(_: str = _admin, res: Resources = _res) -> list[dict]:
+    """Every key's name, role, created and revoked time (never the keys)."""
+    return list_keys(res.store)
+
+
+@v1.delete("/keys/{name}", status_code=204, tags=["keys"])
+def delete_key(name: str, _: str = _admin, res: Resources = _res) -> Response:
+    """Revoke a key (it stops working at once)."""
+    try:
+        revoke_key(res.store, name)
+    except KeyError as exc:
+        raise HTTPException(404, exc.args[0]) from None
+    return Response(status_code=204)
 
 
 # -- machines -----------------------------------------------------------------------------

@@ -137,6 +137,24 @@ class JobOut(BaseModel):
     result: dict[str, Any] | None = Field(default=None, description="analyze --json document")
 
 
+class KeyIn(_Strict):
+    """A key to create: its role and (optional) name."""
+
+    role: str = Field(pattern="^(read|write|admin)$")
+    name: str | None = Field(default=None, pattern=r"^[A-Za-z0-9_.@-]{1,128}$")
+
+
+class KeyOut(BaseModel):
+    """An API key's record (never the key, except once on creation)."""
+
+    name: str
+    role: str
+    created: float
+    revoked: float | None = None
+    key: str | None = Field(default=None, description="the key itself: only in the answer "
+                            "to its creation, never again")
+
+
 class Healthz(BaseModel):
     """Liveness answer."""
 
@@ -155,6 +173,8 @@ __all__ = [
     "FleetHealth",
     "Healthz",
     "JobOut",
+    "KeyIn",
+    "KeyOut",
     "MachineHealth",
     "MachineIn",
     "MachineOut",

@@ -64,3 +64,25 @@ def test_keys_cli_prints_the_key_alone_once(tmp_path, capsys) -> None:
     assert main(["keys", "revoke", "ops", "--data", data]) == 2
     assert "no active key named 'ops'" in capsys.readouterr().err
     assert main(["keys", "create", "--role", "read", "--name", "bad name", "--data", data]) == 2
+
+
+def test_key_management_endpoints_need_admin(tmp_path) -> None:
+    app = create_app(data_dir=tmp_path, run_jobs=False)
+    _, admin = create_key(app.state.resources.store, "admin", "root")
+    ha = {"Authorization": f"Bearer {admin}"}
+    with TestClient(app) as client:
+        r = client.post("/v1/keys", json={"role": "write", "name": "ingest"}, headers=ha)
+        assert r.status_code == 201 and r.json()["role"] == "write"
+        hw = {"Authorization": f"Bearer {r.json()['key']}"}
+        assert client.get("/v1/machines", headers=hw).status_code == 200
+        assert client.get("/v1/keys", headers=hw).status_code == 403
+        assert client.post("/v1/keys", json={"role": "admin"}, headers=hw).status_code == 403
+        listed = client.get("/v1/keys", headers=ha).json()
+        assert [(k["name"], k["role"], k["key"]) for k in listed] == [
+            ("root", "admin", None), ("ingest", "write", None)]
+        assert client.post("/v1/keys", json={"role": "read", "name": "ingest"},
+                           headers=ha).status_code == 409
+        assert client.post("/v1/keys", json={"role": "root"}, headers=ha).status_code == 422
+        assert client.delete("/v1/keys/ingest", headers=ha).status_code == 204
+        assert client.get("/v1/machines", headers=hw).status_code == 401
+        assert client.delete("/v1/keys/ingest", headers=ha).status_code == 404

@@ -1,6 +1,6 @@
 """End to end: a real ``torquewatch serve`` process on 127.0.0.1, SIGKILL and restart.
 
-Keys from the CLI, a machine registered, a simulated run with a break of y Coulomb
+Keys from the CLI and the API, a machine registered, a simulated run with a break of y Coulomb
 friction streamed, the alarm seen in health and acknowledged, the server killed with
 SIGKILL right after acknowledged batches, restarted: everything acknowledged is there,
 and the rest of the run streamed on gives the health of an uninterrupted run, to the bit.
@@ -90,12 +90,12 @@ def test_serve_stream_alarm_ack_sigkill_restart_continue(server, tmp_path) -> No
     samples = read_recording(cached_break_recording(tmp_path))
     data = str(server.data)
     admin = _cli("keys", "create", "--role", "admin", "--data", data).strip()
-    writer = _cli("keys", "create", "--role", "write", "--name", "ingest", "--data", data)
-    writer = writer.strip()
-    assert "ingest\twrite" in _cli("keys", "list", "--data", data)
     server.start()
-    ha, hw = ({"Authorization": f"Bearer {k}"} for k in (admin, writer))
+    ha = {"Authorization": f"Bearer {admin}"}
     c = httpx.Client(base_url=server.url, timeout=30.0)
+    r = c.post("/v1/keys", json={"role": "write", "name": "ingest"}, headers=ha)
+    assert r.status_code == 201
+    hw = {"Authorization": f"Bearer {r.json()['key']}"}
     assert c.post("/v1/machines", json={"id": "table-1", "config": BREAK_CONFIG},
                   headers=ha).status_code == 201
     bodies = list(batches(samples, 2000))
