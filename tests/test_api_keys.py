@@ -40,6 +40,7 @@ def test_keys_are_stored_hashed_and_revocable(tmp_path) -> None:
         ("ingest", "write", True)]
 
 
+@pytest.mark.slow
 def test_keys_cli_prints_the_key_alone_once(tmp_path, capsys) -> None:
     data = str(tmp_path)
     assert main(["keys", "create", "--role", "admin", "--name", "ops", "--data", data]) == 0

@@ -148,6 +148,7 @@ def test_bad_batches_are_422_naming_field_and_index_and_write_nothing(env) -> No
     assert r.status_code == 413 and "200000" in r.json()["detail"]
 
 
+@pytest.mark.slow
 def test_alarm_lifecycle_ack_and_clear(env) -> None:
     client, h, _ = env
     _feed_step(client, h)
@@ -187,6 +188,7 @@ def test_alarm_lifecycle_ack_and_clear(env) -> None:
                                  "t_last": pytest.approx(239.9), "open_alarms": []}]
 
 
+@pytest.mark.slow
 def test_estimate_series_is_downsampled_on_the_server(env) -> None:
     client, h, _ = env
     _feed_step(client, h)
@@ -223,6 +225,7 @@ def _wait_job(client, h, job: str, timeout: float = 60.0) -> dict:
     raise AssertionError(f"job {job} did not finish: {doc}")
 
 
+@pytest.mark.slow
 def test_runs_upload_is_analyze_and_survives_a_restart(tmp_path) -> None:
     from api.analysis import analyze
     from api.machine_config import machine_config_from_mapping

@@ -128,6 +128,7 @@ def test_rejected_batches_change_nothing(recording) -> None:
     assert st.dump_stream() == before and st.n_samples == 2000
 
 
+@pytest.mark.slow
 def test_estimates_mode_monitors_a_drive_s_estimates() -> None:
     """A drive reporting theta_hat at 10 Hz; coulomb_x steps from 5 to 6 N at 150 s."""
     rng = np.random.default_rng(4)
@@ -175,6 +176,7 @@ def test_minmax_downsampling_keeps_extremes_and_the_count() -> None:
     np.testing.assert_array_equal(downsample_minmax(t[:10], y[:10], 500), np.arange(10))
 
 
+@pytest.mark.slow
 def test_model_check_of_the_baseline_withholds_alarms_where_the_model_does_not_fit(
         recording, tmp_path) -> None:
     _, samples = recording
