@@ -8,26 +8,32 @@ the fit improve on held-out data.
 The decision rule (block-wise cross-validation)
 -----------------------------------------------
 The fitted samples of the recordings are split into K contiguous time blocks (K = 8,
-fewer for a short record, each at least ``MIN_BLOCK`` seconds), with guards of the
-parallel FIR's half length between neighbouring blocks. For the current model and for
+fewer for a short record; each at least ``MIN_BLOCK`` seconds and
+``MIN_BLOCK_SAMPLES`` samples), with guards of the parallel FIR's half length between
+neighbouring blocks. Samples near rests are left out: at rest friction is set-valued,
+so no function of the state predicts the force there. For the current model and for
 the current model plus a candidate on one axis, every block is predicted with
 coefficients fitted on the other blocks; a candidate's nonlinear constants are chosen
 inside each fold (on the training blocks only), so the search itself is
-cross-validated. With S_k the held-out sum of squared residuals of block k on that
-axis (current model) and S'_k with the candidate,
+cross-validated (a long grid is first screened to ``SCREEN_KEEP`` settings by the
+in-sample reduction of the current residual). With S_k the held-out sum of squared
+residuals of block k on that axis (current model), S'_k with the candidate and F the
+axis's force sum of squares,
 
-    gain = 1 - sum_k S'_k / sum_k S_k,       z = mean(d) / (std(d) / sqrt(K)),
-    d_k = (S_k - S'_k) / (sum_k S_k / K),
+    gain = 1 - sum_k S'_k / sum_k S_k,    share = (sum_k S_k - sum_k S'_k) / F,
 
-and a candidate is kept when gain > ``GAIN_MIN`` and z > ``Z_MIN``, its fitted
-coefficients have their physical sign, and (with ``heldout`` recordings) it lowers
-their error too. Residuals are correlated in time and differ between controllers, so
-a test on samples (an F-test or BIC with n = samples) gives false findings; blocks of
-seconds are close to independent, and both thresholds are *measured* on clean
-simulated recordings from every controller (PD, PID with feed-forward, the adaptive
-controller; circle, varying circle, point-to-point and multisine tasks): GAIN_MIN
-and Z_MIN are set above the largest gain and z any candidate reached there (see
-``bench/bench_explain.py --calibrate``, whose figures the README quotes).
+a candidate is kept when gain > ``GAIN_MIN``, the gain without its best block stays
+above GAIN_MIN / 2 (not one lucky block), share > ``SHARE_MIN[name]``, its fitted
+coefficients have their physical sign and bounds, and (with ``heldout`` recordings)
+it lowers their error too. Residuals are correlated in time and differ between
+controllers, so a test on samples (an F-test or BIC with n = samples) gives false
+findings; blocks of seconds are close to independent, and the thresholds are
+*measured* on clean simulated recordings from every controller (PD, PID with
+feed-forward, the adaptive controller; varying-speed circle, point-to-point, multisine
+and mixed tasks): SHARE_MIN is twice the largest share a candidate of that name
+removed there (``bench/bench_explain.py --calibrate``). The block z-score
+mean(d) / (std(d) / sqrt(K)), d_k = (S_k - S'_k) / (sum_k S_k / K), is reported as
+evidence (it is low for an effect that lives in a few blocks, e.g. at low speed).
 
 Greedy forward selection: the best passing candidate (largest gain) is added, the
 model re-identified, and the search repeated, so that two effects at once (on one
@@ -47,7 +53,7 @@ import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from types import SimpleNamespace
+from types import MappingProxyType, SimpleNamespace
 
 import numpy as np
 from scipy.optimize import minimize_scalar
@@ -77,11 +83,15 @@ from .machine_config import MachineConfig, load_machine_config, model_plan
 GAIN_MIN = 0.05
 #: Held-out SSE a candidate must remove, as a fraction of the axis's force sum of squares:
 #: twice the largest share any candidate of that name removed on clean recordings (with
-#: a passing gain), at least SHARE_FLOOR (``python bench/bench_explain.py --calibrate``).
-SHARE_FLOOR = 2e-5
-SHARE_MIN = 2.5e-4
-#: Block consistency a candidate must exceed (mean block improvement / its std error).
-Z_MIN = 3.0
+#: a passing gain), at least SHARE_FLOOR. Measured by ``python bench/bench_explain.py
+#: --calibrate --seeds 100,101``: 24 clean recordings, 3 controllers x 4 tasks; the
+#: worst cases were all PD without feed-forward on the multi-sine (many reversals, where
+#: the true set-valued Coulomb friction and the model's smooth sign differ).
+SHARE_FLOOR = 3e-5
+SHARE_MIN: Mapping[str, float] = MappingProxyType({
+    "backlash": 2.6e-4, "compliance": 1.1e-4, "delay": 7.2e-5, "stribeck": 8.7e-5,
+    "unknown": 1.1e-4,
+})
 #: Paired block test below which two candidates are reported as ambiguous.
 Z_SEPARATE = 2.0
 #: Shortest held-out block [s] and largest number of blocks.
@@ -455,8 +465,9 @@ def _settings(cand: Candidate, model: _Model, axis: int) -> list[dict[str, float
 
 
 def _unknown_settings(model: _Model, axis: int) -> list[dict[str, object]]:
-    v = np.concatenate([r.dq_out[:, axis] for r in model.fit])
-    q = np.concatenate([r.q_out[:, axis] for r in model.fit])
+    used = (model.blocks.label >= 0) & (model.blocks.weight[:, axis] > 0)
+    v = np.concatenate([r.dq_out[:, axis] for r in model.fit])[used]
+    q = np.concatenate([r.q_out[:, axis] for r in model.fit])[used]
     ve = np.quantile(v, np.linspace(0, 1, 11))
     qe = np.quantile(q, np.linspace(0, 1, 9))
     ve[0], ve[-1] = -np.inf, np.inf
@@ -853,7 +864,8 @@ def explain(
                     "n_blocks": blocks.n_blocks},
         "simulation": simulation,
         "location": location,
-        "criterion": {"gain_min": GAIN_MIN, "z_min": Z_MIN, "z_separate": Z_SEPARATE,
+        "criterion": {"gain_min": GAIN_MIN, "share_min": dict(SHARE_MIN),
+                      "share_floor": SHARE_FLOOR, "z_separate": Z_SEPARATE,
                       "rule": "block-wise cross-validation"},
         "recordings": [r.source for r in fit],
         "not_explained": {a: f"fewer than {MIN_MOVING:.0%} of its samples move faster than "
@@ -870,7 +882,7 @@ def explain(
 def _passes(fit: CandidateFit) -> bool:
     """The decision rule of the module doc: held-out gain, also without its best block."""
     return (fit.gain > GAIN_MIN and fit.gain_robust > 0.5 * GAIN_MIN
-            and fit.share > SHARE_MIN)
+            and fit.share > SHARE_MIN.get(fit.name, SHARE_FLOOR))
 
 
 def _rms(sse: float, model: _Model, axis: int) -> float:
@@ -1178,7 +1190,8 @@ def format_report(doc: Mapping[str, object]) -> str:
     findings = doc["findings"]
     if not findings:
         lines.append("No finding: the nominal model explains the recording "
-                     f"(criterion: held-out gain > {GAIN_MIN:.0%} and block z > {Z_MIN:g}).")
+                     f"(criterion: held-out gain > {GAIN_MIN:.0%} and share of the force "
+                     "above the calibrated threshold).")
     for f in findings:
         name = f["physics"]
         if name == "ambiguous":
@@ -1211,6 +1224,17 @@ def _fmt(v: object) -> str:
     return str(v)
 
 
-__all__ = ["CONTROLLER_KEYS", "ControllerSpec", "controller_from_config", "simulate_check",
-           "GAIN_MIN", "Z_MIN", "Z_SEPARATE", "ExplainResult", "explain", "format_report",
-           "locate"]
+__all__ = [
+    "CONTROLLER_KEYS",
+    "GAIN_MIN",
+    "SHARE_FLOOR",
+    "SHARE_MIN",
+    "Z_SEPARATE",
+    "ControllerSpec",
+    "ExplainResult",
+    "controller_from_config",
+    "explain",
+    "format_report",
+    "locate",
+    "simulate_check",
+]

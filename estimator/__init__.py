@@ -1,9 +1,11 @@
 """The model the controller believes: regressor of the merged friction and periodic-
 disturbance model (de Jager 1994, seed sections 3.2-3.4), the Slotine-Li adaptive
 controller with projection and gain validation, the excitation measure, and offline
-identification of recordings with a catalog of extra terms. Imports nothing from
+identification of recordings with a catalog of extra terms, and the catalog of
+candidate physics that explains a model's residual. Imports nothing from
 plant, monitor or api."""
 
+from .candidates import CANDIDATES, Candidate, PreparedRecord, prepare
 from .disturbance import PERIODIC_NAMES, PERIODIC_NAMES_DIRECTIONAL, periodic_columns
 from .excitation import (
     column_mean_square,
@@ -43,6 +45,7 @@ from .terms import CATALOG, OFFSET, Term, revolute_unit, term
 
 __all__ = [
     "ARM_PARAM_NAMES",
+    "CANDIDATES",
     "CATALOG",
     "FRICTION_NAMES",
     "FRICTION_NAMES_DIRECTIONAL",
@@ -50,11 +53,13 @@ __all__ = [
     "OFFSET",
     "PERIODIC_NAMES",
     "PERIODIC_NAMES_DIRECTIONAL",
+    "Candidate",
     "ControlStep",
     "FilterSettings",
     "IdentificationResult",
     "IdentificationStream",
     "ModelStructure",
+    "PreparedRecord",
     "RegressionData",
     "RegressorSpec",
     "RunIdentification",
@@ -74,6 +79,7 @@ __all__ = [
     "information_matrix",
     "periodic_columns",
     "physical_bounds",
+    "prepare",
     "record_reference",
     "regression_data",
     "relative_force_error",
