@@ -94,6 +94,7 @@ def create_app(
     run_jobs: bool = True,
     recover_jobs: bool = False,
     sqlite_synchronous: str = "full",
+    ingest_concurrency: int = 1,
 ) -> FastAPI:
     """The service's application.
 
@@ -114,6 +115,11 @@ def create_app(
         Queue again jobs left running (only where one process starts the service).
     sqlite_synchronous : str
         ``"full"`` or ``"normal"`` (SQLite only; see :class:`api.store.Store`).
+    ingest_concurrency : int
+        Batches computed at once in this process (they hold the GIL). 1: measured with
+        bench/bench_service.py (2 workers, loaded machine), health p50 / p99 6.4 / 85
+        and 19.8 / 136 ms against 137.7 / 266 and 24.6 / 307 ms with 2, at the same
+        ingestion rate (64 000 and 48 000 against 57 000 and 43 000 samples/s).
 
     Examples
     --------
@@ -132,7 +138,8 @@ def create_app(
     if recover_jobs:
         requeue_running(store)
     runner = JobRunner(store) if run_jobs else None
-    res = Resources(store=store, service=StreamService(store), data_dir=folder, jobs=runner)
+    res = Resources(store=store, service=StreamService(store, concurrency=ingest_concurrency),
+                    data_dir=folder, jobs=runner)
 
     @asynccontextmanager
     async def lifespan(_app: FastAPI):  # noqa: ANN202
@@ -196,7 +203,8 @@ SWITCH_INTERVAL = 0.001
 
 def app_from_env() -> FastAPI:
     """The app of one uvicorn worker process: TORQUEWATCH_DATA, TORQUEWATCH_DATABASE,
-    TORQUEWATCH_MAX_BODY, TORQUEWATCH_SQLITE_SYNC (set by ``torquewatch serve``); sets
+    TORQUEWATCH_MAX_BODY, TORQUEWATCH_SQLITE_SYNC (set by ``torquewatch serve``),
+    TORQUEWATCH_INGEST_CONCURRENCY (default 1); sets
     the process's GIL switch interval to :data:`SWITCH_INTERVAL`."""
     import sys
 
@@ -206,6 +214,7 @@ def app_from_env() -> FastAPI:
         database=os.environ.get("TORQUEWATCH_DATABASE") or None,
         max_body_bytes=int(os.environ.get("TORQUEWATCH_MAX_BODY", MAX_BODY_BYTES)),
         sqlite_synchronous=os.environ.get("TORQUEWATCH_SQLITE_SYNC", "full"),
+        ingest_concurrency=int(os.environ.get("TORQUEWATCH_INGEST_CONCURRENCY", "1")),
     )
 
 

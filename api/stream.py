@@ -507,7 +507,7 @@ class StreamService:
     of the version it wrote, so a steady stream is not reloaded on every batch.
     """
 
-    def __init__(self, store: Store, *, concurrency: int = 2) -> None:
+    def __init__(self, store: Store, *, concurrency: int = 1) -> None:
         self.store = store
         # Computations at once in this process: they hold the GIL, so more threads only
         # make every request (health reads too) wait longer for it.
