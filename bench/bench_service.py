@@ -12,7 +12,8 @@ PostgreSQL in a throwaway cluster started by ``tests/_pg.py`` where one can be s
    1 kHz; a sum of sinusoids through the cartesian model's force plus 0.5 N noise, the
    recording of ``bench/bench_analyze.py``), while `--health-clients` clients (default
    5) query ``GET /v1/machines/{id}/health`` of random machines, every fifth request
-   ``GET /v1/health`` (the fleet) instead, back to back. Every request body is encoded
+   ``GET /v1/health`` (the fleet) instead, back to back (``--health-interval S``: one
+   request every S seconds per client, as dashboards polling). Every request body is encoded
    before the clock starts, so the clients' cost is the HTTP exchange only.
    Reported: samples ingested per second (accepted samples / wall time from the first
    post to the last answer) and the p50 / p99 latency of the health requests made
@@ -220,9 +221,11 @@ def register(base: str, key: str, ids: Sequence[str]) -> None:
 
 def _health_client(host: str, port: int, key: str, ids: Sequence[str], seed: int,
                    start: threading.Barrier, stop: threading.Event, lat_machine: list[float],
-                   lat_fleet: list[float], errors: list[str], lock: threading.Lock) -> None:
-    """GET the health of random machines back to back, every fifth the fleet's, until
-    `stop`; latencies [s] appended to `lat_machine` and `lat_fleet`."""
+                   lat_fleet: list[float], errors: list[str], lock: threading.Lock,
+                   interval: float = 0.0) -> None:
+    """GET the health of random machines, every fifth the fleet's, one request every
+    `interval` seconds (0: back to back), until `stop`; latencies [s] appended to
+    `lat_machine` and `lat_fleet`."""
     rng = random.Random(seed)
     conn = http.client.HTTPConnection(host, port, timeout=60)
     hdrs = _headers(key, None)
@@ -243,12 +246,14 @@ def _health_client(host: str, port: int, key: str, ids: Sequence[str], seed: int
                 break
             (lat_fleet if fleet else lat_machine).append(dt)
             k += 1
+            if interval > dt:
+                stop.wait(interval - dt)
     finally:
         conn.close()
 
 
 def idle_health(base: str, key: str, ids: Sequence[str], *, clients: int, seconds: float,
-                seed: int) -> dict[str, object]:
+                seed: int, interval: float = 0.0) -> dict[str, object]:
     """Health latency with no ingestion running (the read path alone)."""
     host, port_text = base.split(":")
     start = threading.Barrier(clients + 1)
@@ -259,7 +264,7 @@ def idle_health(base: str, key: str, ids: Sequence[str], *, clients: int, second
     lock = threading.Lock()
     threads = [threading.Thread(target=_health_client, args=(
         host, int(port_text), key, ids, seed + j, start, stop, lat_machine, lat_fleet, errors,
-        lock)) for j in range(clients)]
+        lock, interval)) for j in range(clients)]
     for th in threads:
         th.start()
     start.wait()
@@ -273,7 +278,7 @@ def idle_health(base: str, key: str, ids: Sequence[str], *, clients: int, second
 
 def run_load(base: str, key: str, ids: Sequence[str], bodies: Sequence[bytes], *,
              batch_size: int, health_clients: int, time_limit: float,
-             seed: int) -> dict[str, object]:
+             seed: int, health_interval: float = 0.0) -> dict[str, object]:
     """One round: a client per machine posts `bodies` in order while others read health."""
     host, port_text = base.split(":")
     port = int(port_text)
@@ -311,7 +316,7 @@ def run_load(base: str, key: str, ids: Sequence[str], bodies: Sequence[bytes], *
     threads = [threading.Thread(target=ingest, args=(i,)) for i in range(len(ids))]
     threads += [threading.Thread(target=_health_client, args=(
         host, port, key, ids, seed + j, start, stop_health, lat_machine, lat_fleet, errors,
-        lock)) for j in range(health_clients)]
+        lock, health_interval)) for j in range(health_clients)]
     for th in threads:
         th.start()
     t_start[0] = time.perf_counter()
@@ -359,14 +364,15 @@ def bench_store(name: str, store_args: Sequence[str], bodies: Sequence[bytes],
             own0 = time.process_time()
             res = run_load(base, key, ids, bodies[: args.batches],
                            batch_size=args.batch_size, health_clients=args.health_clients,
-                           time_limit=args.time_limit, seed=r)
+                           time_limit=args.time_limit, seed=r,
+                           health_interval=args.health_interval)
             res["cpu"] = tree_cpu_seconds(pid) + _database_cpu(db_dir) - cpu0
             res["cpu_clients"] = time.process_time() - own0
             res["cpu_per_sample"] = res["cpu"] / max(1, res["samples"])
             # The same machines, now holding their estimates and alarms, without ingestion.
             cpu1 = tree_cpu_seconds(pid) + _database_cpu(db_dir)
             idle = idle_health(base, key, ids, clients=max(1, args.health_clients),
-                               seconds=2.0, seed=r)
+                               seconds=2.0, seed=r, interval=args.health_interval)
             cpu_read = (tree_cpu_seconds(pid) + _database_cpu(db_dir) - cpu1) / max(
                 1, idle["idle_n"] + idle["idle_fleet_n"])
             res["errors"] += idle.pop("errors")
@@ -502,6 +508,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--machines", type=int, default=20, help="machines = ingest clients")
     parser.add_argument("--health-clients", type=int, default=5)
+    parser.add_argument("--health-interval", type=float, default=0.0,
+                        help="seconds between a health client's requests (0: back to back)")
     parser.add_argument("--batches", type=int, default=30, help="batches per ingest client")
     parser.add_argument("--batch-size", type=int, default=1000, help="samples per batch")
     parser.add_argument("--repeats", type=int, default=3)
@@ -525,7 +533,9 @@ def main(argv: list[str] | None = None) -> int:
     bodies = batch_bodies(cols, args.batch_size)
     print(f"{args.machines} ingest clients x {args.batches} batches of {args.batch_size} "
           f"samples (2 axes, {len(bodies[0]) / 1e3:.0f} kB of JSON each), "
-          f"{args.health_clients} health clients; torquewatch serve --workers {args.workers}; "
+          f"{args.health_clients} health clients ("
+          f"{'back to back' if args.health_interval <= 0 else f'every {args.health_interval:g} s'}"
+          f"); torquewatch serve --workers {args.workers}; "
           f"{_cores()} usable cores", flush=True)
     summary: dict[str, list[dict[str, object]]] = {}
     with tempfile.TemporaryDirectory(prefix="bench_service_") as tmp_text:
