@@ -68,11 +68,12 @@
 
 4. **Monitor the history** (:func:`monitor.replay_monitor`, one monitored sample per
    estimate, the estimate's variance as its weight). The baseline is, unless
-   ``[baseline]`` says otherwise, **the first third** of a single recording (or of
-   a history's runs, whole runs): the motion's slow variations must be in the healthy
-   reference, and two thirds remain to be tested. If it holds fewer than the
-   monitor's 20 excited estimates of some monitored parameter it grows to at most
-   half of the data; beyond that the axis is ``not_enough_baseline`` with the
+   ``[baseline]`` says otherwise, the stretch until every monitored parameter has the
+   monitor's 20 excited estimates (its minimum for a noise model: a longer baseline
+   would hide a fault inside it), at most **the first third** of a single recording
+   (or of a history's runs, whole runs). If the first third holds fewer than 20
+   excited estimates of some monitored parameter it grows to at most half of the
+   data; beyond that the axis is ``not_enough_baseline`` with the
    seconds of healthy, excited recording still needed (extrapolated at the current
    window's rate of excited estimates: an upper estimate). ``[baseline] duration``
    gives the stretch in seconds; ``fraction`` / ``min_samples`` the former fixed rule
@@ -593,6 +594,16 @@ def _baseline_rows(table: EstimateTable, runs: Sequence[RunEstimates], config: M
         reason = (f"{share}: the motion's slow variations (speed, operating point) must "
                   "be in the healthy reference, and two thirds remain to be tested")
         short = np.nonzero(cum.min(axis=1) >= BASELINE_SAMPLES)[0] if valid.size else []
+        if len(short) and short[0] + 1 < cap:
+            # enough sooner: every second more of baseline is a second in which a fault
+            # cannot be seen (later estimates are compared only at the speeds it saw)
+            n_rows = int(short[0]) + 1
+            if len(runs) > 1:
+                n_rows = int(np.count_nonzero(table.run <= int(table.run[n_rows - 1])))
+            reason = (f"until every monitored parameter has {BASELINE_SAMPLES} excited "
+                      "estimates (the monitor's minimum for a noise model; a longer "
+                      "baseline hides a fault inside it), at most " + share
+                      + (", whole runs" if len(runs) > 1 else ""))
         if cum[n_rows - 1].min() < BASELINE_SAMPLES:
             # too few excited estimates in it: extend to the monitor's minimum, but to
             # at most half of the data (half is left to test)
@@ -848,8 +859,9 @@ def _baseline_steadiness(result: object, chans: Sequence[tuple[int, Channel]], n
                          config: MachineConfig) -> dict[str, dict[str, float]]:
     """Channels with a persistent step inside the baseline (a fault in it).
 
-    The step test: for every split k of the baseline's n excited values (at least 4 on
-    each side), d_k = mean(x[k:]) - mean(x[:k]) and z_k = d_k / (s sqrt(kappa (1/k +
+    The step test, on the excited values of the baseline followed by those after it:
+    for every split k inside the baseline (at least 4 values before it, at least two
+    baseline values after it), d_k = mean(x[k:]) - mean(x[:k]) and z_k = d_k / (s sqrt(kappa (1/k +
     1/(n - k)))), s the scatter about the two segment medians (MAD, robust to the step
     and outliers) and kappa = (1 + rho) / (1 - rho) for its lag-1 autocorrelation rho
     (the baseline's own long-run std cannot serve: the step inflates it). The largest
@@ -857,8 +869,9 @@ def _baseline_steadiness(result: object, chans: Sequence[tuple[int, Channel]], n
     splits. A fault leaves everything after the baseline on the new level: with a, b
     the means before and after the split and c the mean after the baseline, flagged
     when |b - a| and |c - a| exceed the smallest change worth detecting, with the same
-    sign, c lies within a third of |b - a| of b, and |b - a| exceeds
-    BASELINE_STEP_FACTOR times the smallest change. A slow healthy variation of the
+    sign, c and the baseline's own values after the split both lie within a third of
+    |b - a| of b (the step happened inside the baseline, not after it), and |b - a|
+    exceeds BASELINE_STEP_FACTOR times the smallest change. A slow healthy variation of the
     motion (a speed swing) also splits the baseline, but c, over the rest of the
     recording, then lies between a and b. The monitor cannot see such a change: it is
     calibrated on it."""
@@ -875,13 +888,19 @@ def _baseline_steadiness(result: object, chans: Sequence[tuple[int, Channel]], n
             continue
         ok = np.nonzero(valid_all[:n_base, c])[0]
         rest = np.nonzero(valid_all[n_base:, c])[0] + n_base
-        n = ok.size
-        if n < 2 * edge or rest.size < edge:
+        n_in = ok.size
+        if n_in < edge + 1 or rest.size < edge:
             continue
-        x = values[ok, c]
+        # the step may start anywhere inside the baseline; its new level is measured on
+        # everything after it, the rest of the recording included
+        idx = np.concatenate((ok, rest))
+        x = values[idx, c]
+        n = x.size
         after = float(np.mean(values[rest, c]))
         cs = np.cumsum(x)
-        k = np.arange(edge, n - edge + 1)
+        k = np.arange(edge, n_in - 1)
+        if k.size == 0:
+            continue
         mean_a = cs[k - 1] / k
         mean_b = (cs[-1] - cs[k - 1]) / (n - k)
         best, best_z = None, 0.0
@@ -903,10 +922,12 @@ def _baseline_steadiness(result: object, chans: Sequence[tuple[int, Channel]], n
         delta = b_ - a_
         smallest = config.monitor.min_change_for(ch, result.baseline.channel(ch.key)
                                                  .reference.mean)
+        inside = float(np.mean(x[int(k[best]):n_in]))  # the baseline's part after it
         persistent = (abs(after - a_) > smallest and (after - a_) * delta > 0
-                      and abs(after - b_) < abs(delta) / 3.0)
+                      and abs(after - b_) < abs(delta) / 3.0
+                      and abs(inside - b_) < abs(delta) / 3.0)
         if abs(best_z) > z_crit and abs(delta) > BASELINE_STEP_FACTOR * smallest and persistent:
-            t_split = float(np.asarray(result.t)[ok[int(k[best])]])
+            t_split = float(np.asarray(result.t)[idx[int(k[best])]])
             out[ch.parameter] = {"change": delta, "z": float(best_z), "at": t_split,
                                  "min_change": smallest, "after": after - a_}
     return out

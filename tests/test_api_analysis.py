@@ -172,8 +172,9 @@ def test_break_in_a_long_run_is_a_break_of_y_coulomb(break_run) -> None:
     assert abs(a["onset"] - BREAK_T) <= 2.0
     # true change +4 N (4 -> 8 N); measured 4.03 N
     np.testing.assert_allclose(a["magnitude"], 4.0, rtol=0.1)
-    # the baseline is the first third of the recording (42 s: 21 windows of 2 s)
-    assert r.baseline["n_estimates"] == 21 and r.baseline["t_end"] < BREAK_T
+    # the baseline ends when every monitored parameter has 20 excited estimates (here
+    # the first 20 windows of 2 s, inside the first third)
+    assert r.baseline["n_estimates"] == 20 and r.baseline["t_end"] < BREAK_T
 
 
 @pytest.mark.slow

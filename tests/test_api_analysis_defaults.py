@@ -9,10 +9,11 @@ x rising by half (8 -> 12 N) at t = 31 s, run 1 is healthy, run 2 has the same r
 t = 12 s, inside the first third that is the baseline.
 
 Measured here (seeded): window 0.85 s chosen (20 excited estimates of every monitored
-parameter in the first 20 s); run 0: one alarm, x coulomb break, onset 30.6 s
-(tolerance 3 s, the test set's), magnitude 3.94 N (true 4 N, tolerance 15 %); y
-healthy. Run 1: no alarm, both axes healthy. Run 2: x not_enough_baseline with the
-baseline's step (+4.2 N at 12.3 s, z = 41; the smallest change is 1.1 N), no alarm.
+parameter in the first 20 s), baseline until 20 excited estimates (13.7 s); run 0: one
+alarm, x coulomb break, onset 31.5 s (tolerance 3 s, the test set's), magnitude about
+4 N (true 4 N, tolerance 15 %); y healthy. Run 1: no alarm, both axes healthy.
+Run 2: x not_enough_baseline with the baseline's step (+4.0 N at 12.3 s, z = 55; the
+smallest change is 1.0 N), no alarm.
 """
 
 from __future__ import annotations
@@ -60,7 +61,7 @@ def test_new_user_recording_gives_the_break_at_defaults(recordings) -> None:
     assert [(a["axis"], a["parameter"], a["kind"], a["direction"]) for a in r.alarms] == [
         ("x", "coulomb", "break", "up")]
     a = r.alarms[0]
-    assert abs(a["onset"] - ONSET) <= 3.0  # measured 0.44 s early
+    assert abs(a["onset"] - ONSET) <= 3.0  # measured 0.5 s late
     np.testing.assert_allclose(a["magnitude"], 4.0, rtol=0.15)  # measured 3.94 N
     assert r.status == {"x": "break", "y": "healthy"}
     chosen = r.to_json_dict()["settings"]["chosen"]
@@ -93,7 +94,7 @@ def test_fault_inside_the_baseline_is_said_not_hidden(recordings) -> None:
     x = r.health["x"]
     assert x["status"] == "not_enough_baseline"
     change = x["baseline_change"]["coulomb"]
-    assert change["change"] > 2.0 and change["z"] > 5.0  # measured +4.2 N, z = 41
+    assert change["change"] > 2.0 and change["z"] > 5.0  # measured +4.0 N, z = 55
     assert abs(change["at"] - EARLY) < 2.0  # measured 12.3 s
     assert "not steady" in x["reason"] and x["baseline_needed"] > 0
     assert r.status["y"] == "healthy"
