@@ -649,15 +649,27 @@ def _describe(fit: CandidateFit, model: _Model) -> tuple[dict[str, object], dict
         params = {"coulomb_difference": 2 * float(c[0]), "viscous_difference": 2 * float(c[1])}
         where = {"direction": "positive" if c[0] > 0 else "negative"}
     elif fit.name == "unknown":
+        # where: the bin whose mean residual of the current model is largest in size
         edges = np.asarray(s["edges"])
         kind = "velocity" if s["basis"] == 0.0 else "position"
-        jmax = int(np.argmax(np.abs(c)))
+        used = (model.blocks.label >= 0) & (model.blocks.weight[:, axis] > 0)
+        r = (model.f_out[:, axis] - (model.x @ model.theta)[:, axis])[used]
+        v = np.concatenate([x.dq_out[:, axis] for x in model.fit])[used]
+        qq = np.concatenate([x.q_out[:, axis] for x in model.fit])[used]
+        value = v if kind == "velocity" else qq
+        k = np.clip(np.searchsorted(edges, value, side="right") - 1, 0, len(edges) - 2)
+        groups = [k == j for j in range(len(edges) - 1)]
+        if kind == "position":
+            groups = [g & (v > 0) for g in groups] + [g & (v <= 0) for g in groups]
+        means = np.array([r[g].mean() if g.any() else 0.0 for g in groups])
+        jmax = int(np.argmax(np.abs(means)))
         nb = len(edges) - 1
         lo, hi = edges[jmax % nb], edges[jmax % nb + 1]
-        where = {kind: [float(lo), float(hi)], "size": float(c[jmax])}
+        where = {kind: [float(lo), float(hi)], "mean_residual": float(means[jmax]),
+                 "rms_residual": float(np.sqrt(np.mean(r**2)))}
         if kind == "position":
             where["direction"] = "positive" if jmax < nb else "negative"
-        params = {"basis": kind, "largest_bin_mean": float(c[jmax])}
+        params = {"basis": kind, "largest_bin_mean_residual": float(means[jmax])}
     del cand
     return params, where
 

@@ -233,3 +233,23 @@ def test_cli_explain_writes_report_json_and_plots(concealed, tmp_path, capsys) -
     assert {p.name for p in out.glob("*.png")} == {"explain_residual_x.png",
                                                     "explain_residual_y.png",
                                                     "explain_fit.png"}
+
+
+def test_structured_residual_no_candidate_explains_is_reported_unknown() -> None:
+    """1 N more friction only in the speed band 0.15..0.25 m/s: no catalog physics has
+    that shape, so explain says "unknown", where (that band) and how big, not a name."""
+    dt = 1e-3
+    t = np.arange(0.0, 16.0, dt)
+    rng = np.random.default_rng(1)
+    q = 0.5 + 0.1 * np.sin(2 * np.pi * 0.4 * t) + 0.05 * np.sin(2 * np.pi * 0.9 * t + 1.0)
+    dq = np.gradient(q, dt)
+    ddq = np.gradient(dq, dt)
+    band = (np.abs(dq) > 0.15) & (np.abs(dq) < 0.25)
+    f = (4.0 * ddq + 5.0 * np.tanh(dq / 1e-3) + 15.0 * dq + 1.0 * np.sign(dq) * band
+         + 0.05 * rng.standard_normal(t.size))
+    s = Samples(t=t, q=q[:, None], f=f[:, None], axis_names=("x",), source="band.csv")
+    doc = explain([s]).document
+    assert [(f["axis"], f["physics"]) for f in doc["findings"]] == [("x", "unknown")]
+    lo, hi = doc["findings"][0]["where"]["velocity"]
+    assert 0.1 < lo < 0.2 and 0.2 < hi < 0.3  # the band, to one velocity bin
+    assert 0.4 < doc["findings"][0]["where"]["mean_residual"] < 1.0  # [N]
