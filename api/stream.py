@@ -446,14 +446,28 @@ class MachineState:
                 "all_alarms": all_alarms}
 
 
+#: Largest magnitude of a time [s] or value accepted (SI units: no position, force or
+#: time of a machine comes near it; far-off values would only overflow the arithmetic).
+VALUE_LIMIT = 1e12
+
+
+def _check_range(arr: FloatArray, loc: tuple) -> None:
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise BatchError((*loc, k), f"must be finite, got {arr[k]!r}")
+    big = np.abs(arr) > VALUE_LIMIT
+    if big.any():
+        k = int(np.flatnonzero(big)[0])
+        raise BatchError((*loc, k), f"must be within +-{VALUE_LIMIT:g} (SI units), "
+                         f"got {arr[k]!r}")
+
+
 def _check_times(t: FloatArray, t_last: float | None) -> int:
     n = t.shape[0]
     if n == 0:
         raise BatchError(("body", "t"), "at least one sample is required")
-    bad = ~np.isfinite(t)
-    if bad.any():
-        k = int(np.flatnonzero(bad)[0])
-        raise BatchError(("body", "t", k), f"must be finite, got {t[k]!r}")
+    _check_range(t, ("body", "t"))
     steps = np.diff(t)
     if (steps <= 0).any():
         k = int(np.flatnonzero(steps <= 0)[0]) + 1
@@ -469,10 +483,7 @@ def _finite_vector(values: object, loc: tuple) -> FloatArray:
     arr = np.asarray(values, dtype=np.float64)
     if arr.ndim != 1:
         raise BatchError(loc, "must be a list of numbers")
-    bad = ~np.isfinite(arr)
-    if bad.any():
-        k = int(np.flatnonzero(bad)[0])
-        raise BatchError((*loc, k), f"must be finite, got {arr[k]!r}")
+    _check_range(arr, loc)
     return arr
 
 

@@ -199,3 +199,14 @@ def test_model_check_of_the_baseline_withholds_alarms_where_the_model_does_not_f
     assert hx["model_check"]["relative_error"] > 0.25 and "advice" in hx["model_check"]
     assert hx["open_alarms"] == [] and all(a["axis"] != "x" for a in doc["alarms"])
     assert doc["health"]["y"]["status"] == "break"
+
+
+def test_values_out_of_range_are_refused_with_their_index() -> None:
+    st = MachineState(config=MachineConfig())
+    with pytest.raises(BatchError) as err:
+        st.ingest_estimates(np.array([-1.7976931348623157e308, 1.7976931348623155e308]),
+                            {"coulomb_x": [1.0, 1.0]}, None, None)
+    assert err.value.loc == ("body", "t", 0) and "1e+12" in err.value.msg
+    with pytest.raises(BatchError) as err:
+        st.ingest_samples(np.array([0.0, 0.001]), {"x": {"q": [0.0, 1e300], "f": [0.0, 0.0]}})
+    assert err.value.loc == ("body", "axes", "x", "q", 1)
