@@ -10,9 +10,9 @@ A machine is fed one of two ways (fixed by its first accepted batch):
     Each completed window feeds the :class:`monitor.Monitor` once (time = the window's
     midpoint, weight = the estimate's variance, a parameter with infinite std counts as
     not excited), as ``analyze`` does. The sampling period is that of the first batch.
-    Excitation is relative to the stream's own mean square up to the window (a stream
-    has no "first 300 s" to look ahead to, as analyze's reference does); it only gates
-    the monitor (threshold 0.05), so on excited motion the alarms are the same.
+    Excitation is relative to the motion of the baseline (the batch fit of its first
+    ``[baseline] duration`` seconds of samples, u_i / n per parameter), as analyze's is
+    to its first run's first 300 s: the windows are taken once those samples are in.
 ``estimates``
     t and theta_hat per label (with optional variance and excitation), from a drive's
     own adaptive controller: every sample updates the monitor.
@@ -25,7 +25,7 @@ span of analyze (midpoint of the last baseline window minus that of the first) a
 given them all, so its calibration is the one analyze computes on the same recording.
 
 Model check (:mod:`api.model_check`, as analyze): a batch fit of the first
-``[baseline] duration`` seconds of samples is checked when the baseline completes; an
+``[baseline] duration`` seconds of samples is checked once they are in; an
 axis whose model does not explain its force gets status ``model_mismatch`` with the
 check's figures and advice, and no break or wear alarm (its alarms are withheld, not
 stored). Every axis dict carries ``model_check`` once it is known.
@@ -249,12 +249,16 @@ class MachineState:
                 self.stream.update(t, q, f)
             except ValueError as exc:
                 raise BatchError(("body", "t"), str(exc)) from None
-        if self.base_fit is not None:
-            keep = t <= self.t_first + baseline_duration(self.config)
-            if keep.any():
-                self.base_fit.update(t[keep], q[keep], f[keep])
         self.t_last = float(t[-1])
         self.n_samples += n
+        if self.base_fit is not None:
+            end = self.t_first + baseline_duration(self.config)
+            keep = t <= end
+            if keep.any():
+                self.base_fit.update(t[keep], q[keep], f[keep])
+            if not t[-1] > end:
+                return [], []  # the windows wait for the excitation reference
+            self._finish_base_fit()
         w = self.stream.take_windows()
         if w.t_start.size == 0:
             return [], []
@@ -292,23 +296,27 @@ class MachineState:
         self.monitor = Monitor(self.stream.spec.param_labels, settings=settings,
                                causes=self.config.causes, axes=self.axes)
         self.pending = []
-        self.model_check = self._check_model()
         return self._monitor_rows(t_mid, theta, exc, var)
 
-    def _check_model(self) -> dict | None:
-        """The model check of analyze (api.model_check) on the batch fit of the first
-        [baseline] duration seconds of samples; None if that stretch cannot be fitted."""
+    def _finish_base_fit(self) -> None:
+        """The batch fit of the first [baseline] duration seconds of samples, once they
+        are all in: the model check of analyze (api.model_check) and the excitation
+        reference of every window (u_i / n = excitation * column mean square, as
+        analyze's reference run); neither if that stretch cannot be fitted."""
         fit, self.base_fit = self.base_fit, None
         try:
             b = fit.finish().batch
         except ValueError:
-            return None
+            return
         diag = np.diagonal(b.covariance)
         std = np.where(diag >= 0.0, np.sqrt(np.abs(diag)), np.inf)
         checks = check_model(b.labels, b.axis_names, theta=b.theta[None], std=std[None],
                              relative_error_axis=np.asarray(b.relative_error_axis)[None],
                              inflation=np.asarray(b.inflation)[None])
-        return {a: c.to_dict() for a, c in checks.items()}
+        self.model_check = {a: c.to_dict() for a, c in checks.items()}
+        ref = b.excitation * b.column_mean_square
+        if np.isfinite(ref).all() and (ref > 0).all():
+            self.stream.set_excitation_reference(ref)
 
     def mismatched_axes(self) -> set[str]:
         """Axes whose model does not fit: no break or wear alarm is given for them."""
@@ -396,11 +404,14 @@ class MachineState:
         if self.monitor is None:
             axes = self._configured_axes() or ()
             d = baseline_duration(self.config)
-            if self.base_t0 is None or self.t_end_last is None:
-                need, why = d, "no estimate yet"
-            else:
+            if self.base_t0 is not None and self.t_end_last is not None:
                 need = max(0.0, self.base_t0 + d - self.t_end_last)
                 why = f"calibrating the monitor on the first {d:g} s of estimates"
+            elif self.t_first is not None and self.t_last is not None:
+                need = max(0.0, self.t_first + d - self.t_last)
+                why = f"collecting the first {d:g} s of samples (the reference motion)"
+            else:
+                need, why = d, "no samples yet"
             health = {a: {"status": "not_enough_baseline", "ready": False, "open_alarms": [],
                           "parameters": {}, "baseline_needed": need,
                           "reason": why} for a in axes}
