@@ -8,10 +8,10 @@ force noise and a 1 um encoder. One batch, seed 21: run 0 has the Coulomb fricti
 x rising by half (8 -> 12 N) at t = 31 s, run 1 is healthy, run 2 has the same rise at
 t = 12 s, inside the first third that is the baseline.
 
-Measured here (seeded): window 0.85 s chosen (20 excited estimates of every monitored
+Measured here (seeded): window 0.6 s chosen (20 excited estimates of every monitored
 parameter in the first 20 s), baseline until 20 excited estimates (13.7 s); run 0: one
-alarm, x coulomb break, onset 31.5 s (tolerance 3 s, the test set's), magnitude about
-4 N (true 4 N, tolerance 15 %); y healthy. Run 1: no alarm, both axes healthy.
+alarm, x coulomb break, onset 31.5 s (tolerance 3 s, the test set's), magnitude 3.80 N
+(true 4 N, tolerance 15 %); y healthy. Run 1: no alarm, both axes healthy.
 Run 2: x not_enough_baseline with the baseline's step (+4.0 N at 12.3 s, z = 55; the
 smallest change is 1.0 N), no alarm.
 """
@@ -62,7 +62,7 @@ def test_new_user_recording_gives_the_break_at_defaults(recordings) -> None:
         ("x", "coulomb", "break", "up")]
     a = r.alarms[0]
     assert abs(a["onset"] - ONSET) <= 3.0  # measured 0.5 s late
-    np.testing.assert_allclose(a["magnitude"], 4.0, rtol=0.15)  # measured 3.94 N
+    np.testing.assert_allclose(a["magnitude"], 4.0, rtol=0.15)  # measured 3.80 N
     assert r.status == {"x": "break", "y": "healthy"}
     chosen = r.to_json_dict()["settings"]["chosen"]
     w = chosen["window"]
