@@ -89,7 +89,7 @@ GAIN_MIN = 0.05
 #: the true set-valued Coulomb friction and the model's smooth sign differ).
 SHARE_FLOOR = 3e-5
 SHARE_MIN: Mapping[str, float] = MappingProxyType({
-    "backlash": 2.6e-4, "compliance": 1.1e-4, "delay": 7.2e-5, "stribeck": 8.7e-5,
+    "backlash": 2.6e-4, "compliance": 1.8e-4, "delay": 7.2e-5, "stribeck": 8.7e-5,
     "unknown": 1.1e-4,
 })
 #: Paired block test below which two candidates are reported as ambiguous.
@@ -392,7 +392,8 @@ def _within_bounds(model: _Model, name: str, axis: int, coef: FloatArray) -> boo
     if name == "stribeck" and coulomb is not None:
         return abs(float(coef[0])) <= 3.0 * coulomb
     if name == "compliance" and inertia is not None:
-        return abs(float(coef[0])) <= 1.2 * inertia
+        return abs(float(coef[0])) <= 1.2 * inertia and (
+            coulomb is None or abs(float(coef[1])) <= 1.5 * coulomb)
     return True
 
 
@@ -623,7 +624,8 @@ def _describe(fit: CandidateFit, model: _Model) -> tuple[dict[str, object], dict
         where = {"interval": [s["start"], s["end"]]}
     elif fit.name == "compliance":
         params = {"resonance_frequency": s["resonance_frequency"],
-                  "damping_ratio": s["damping_ratio"], "load_mass": float(c[0])}
+                  "damping_ratio": s["damping_ratio"], "load_mass": float(c[0]),
+                  "load_coulomb": float(c[1])}
         where = {"frequency": s["resonance_frequency"]}
     elif fit.name == "backlash":
         params = {"width": s["width"], "friction_missing": float(c[0])}

@@ -28,9 +28,11 @@ position q, the smooth sign sg(v) = tanh(v / v_eps) of the model:
 * ``position_friction``: dF sg(v) 1[q_a <= q < q_b]; constants q_a, q_b [m]
   (interval of the travel), coefficient dF [N] (friction that changes along the
   travel: a tight spot of a guide, a contaminated stretch).
-* ``compliance``: -m_l H(s) a with H = s^2 / (s^2 + 2 zeta w_r s + w_r^2): the
-  transmission resonance of a two-mass axis measured on the motor side; constants
-  w_r [rad/s], zeta [-], coefficient m_l [kg] (the load mass behind the spring).
+* ``compliance``: -H(s) (m_l a + F_l sg(v)) with H = s^2 / (s^2 + 2 zeta w_r s +
+  w_r^2): the transmission resonance of a two-mass axis measured on the motor side
+  (the load's inertia and friction reach the motor through the spring); constants
+  f_r = w_r / 2 pi [Hz], zeta [-], coefficients m_l [kg] (the load mass behind the
+  spring) and F_l [N] (the load's Coulomb friction).
 * ``backlash``: dF sg(v) 1[travel since the last reversal < b]: during the dead
   band the motor moves without the load, whose friction is missing; constant b
   [m], coefficient dF [N] (< 0). (The load's missing inertia is left out: its
@@ -376,11 +378,14 @@ def _position_friction_grid(a: AxisSummary) -> list[dict[str, float]]:
 
 def _compliance_columns(ctx: Context, s: Mapping[str, float]) -> FloatArray:
     w, zeta = s["resonance_frequency"] * 2.0 * math.pi, s["damping_ratio"]
-    b, a = bilinear([1.0, 0.0, 0.0], [1.0, 2.0 * zeta * w, w * w], fs=1.0 / ctx.rec.dt)
+    # The load follows the motor through the spring: m x'' = k (th - x) + c (th' - x')
+    # - F_l, so with H = s^2 / (s^2 + 2 zeta w s + w^2), w^2 = k / m, 2 zeta w = c / m,
+    # the rigid model's residual is -H(s) [m a + F_l(v)]: the load's own force (inertia
+    # and friction), high-passed by the transmission. Causal: the load responds late.
+    bh, ah = bilinear([1.0, 0.0, 0.0], [1.0, 2.0 * zeta * w, w * w], fs=1.0 / ctx.rec.dt)
     acc = ctx.rec.ddq[:, ctx.axis]
-    # H(s) a: the load's lag behind the motor, causal (the load follows the motor);
-    # sign: f - (b + m) a = -m H(s) a, so the coefficient is -m_l (reported as m_l)
-    return -lfilter(b, a, acc - acc[0])[:, None]
+    sg = _sg(ctx)
+    return -np.stack((lfilter(bh, ah, acc - acc[0]), lfilter(bh, ah, sg - sg[0])), axis=-1)
 
 
 def _compliance_grid(a: AxisSummary) -> list[dict[str, float]]:
@@ -390,7 +395,7 @@ def _compliance_grid(a: AxisSummary) -> list[dict[str, float]]:
     return [
         {"resonance_frequency": float(fr), "damping_ratio": z}
         for fr in np.geomspace(lo, hi, 22)
-        for z in (0.05, 0.15)
+        for z in (0.05, 0.1, 0.2)
     ]
 
 
@@ -529,7 +534,10 @@ COMPLIANCE = Candidate(
         Constant(name="resonance_frequency", unit="Hz"),
         Constant(name="damping_ratio", unit="1", continuous=False),
     ),
-    coefficients=(Coefficient(name="load_mass", unit="kg", sign=1),),
+    coefficients=(
+        Coefficient(name="load_mass", unit="kg", sign=1),
+        Coefficient(name="load_coulomb", unit="N", sign=1),
+    ),
     columns=_compliance_columns,
     grid=_compliance_grid,
     applies=_cartesian,

@@ -253,3 +253,18 @@ def test_structured_residual_no_candidate_explains_is_reported_unknown() -> None
     lo, hi = doc["findings"][0]["where"]["velocity"]
     assert 0.1 < lo < 0.2 and 0.2 < hi < 0.3  # the band, to one velocity bin
     assert 0.4 < doc["findings"][0]["where"]["mean_residual"] < 1.0  # [N]
+
+
+@pytest.mark.slow
+def test_compliance_found_with_its_resonance_and_load() -> None:
+    """A 12 Hz belt behind the x drive (13 kg load, 8 N load friction), PID with
+    feed-forward: compliance on x, resonance within 15 %, load mass within 20 %."""
+    (s, truth), = generate([Case(controller="pid_ff", task="varying_circle", seed=18,
+                                 duration=12.0, effects=(("compliance", "x", 1.0),))])
+    doc = explain([s]).document
+    first = doc["findings"][0]
+    assert (first["axis"], first["physics"]) == ("x", "compliance")
+    tr = truth[("compliance", "x")]
+    p = first["parameters"]
+    assert p["resonance_frequency"] == pytest.approx(tr["resonance_frequency"], rel=0.15)
+    assert p["load_mass"] == pytest.approx(tr["load_mass"], rel=0.2)
