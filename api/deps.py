@@ -6,14 +6,15 @@ role is below the endpoint's gives 403 (roles read < write < admin).
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from fastapi import Depends, HTTPException, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
-from .keys import lookup_key, role_allows
+from .keys import hash_key, lookup_key, role_allows
 from .store import Store
 from .stream import StreamService
 
@@ -22,12 +23,32 @@ _bearer = HTTPBearer(auto_error=False, description="API key: Authorization: Bear
 
 @dataclass
 class Resources:
-    """What the routes share: the store, the stream service, the data folder."""
+    """What the routes share: the store, the stream service, the data folder, and the
+    keys checked in the last `key_ttl` seconds (hash -> (role, expiry); a key revoked
+    by another process stops working within key_ttl, one revoked through this
+    process's API at once)."""
 
     store: Store
     service: StreamService
     data_dir: Path
     jobs: object | None = None
+    key_ttl: float = 0.0
+    key_cache: dict[str, tuple[str | None, float]] = field(default_factory=dict)
+
+    def role_of(self, key: str) -> str | None:
+        """The role of `key` (None: unknown or revoked), cached for key_ttl seconds."""
+        if self.key_ttl <= 0:
+            return lookup_key(self.store, key)
+        h = hash_key(key)
+        now = time.monotonic()
+        hit = self.key_cache.get(h)
+        if hit is not None and hit[1] > now:
+            return hit[0]
+        role = lookup_key(self.store, key)
+        if len(self.key_cache) > 10_000:
+            self.key_cache.clear()
+        self.key_cache[h] = (role, now + self.key_ttl)
+        return role
 
 
 def resources(request: Request) -> Resources:
@@ -45,7 +66,7 @@ def require(role: str) -> Callable[..., str]:
         if creds is None or not creds.credentials:
             raise HTTPException(401, "an API key is required: Authorization: Bearer KEY",
                                 headers={"WWW-Authenticate": "Bearer"})
-        got = lookup_key(res.store, creds.credentials)
+        got = res.role_of(creds.credentials)
         if got is None:
             raise HTTPException(401, "invalid or revoked API key",
                                 headers={"WWW-Authenticate": "Bearer"})

@@ -95,6 +95,7 @@ def create_app(
     recover_jobs: bool = False,
     sqlite_synchronous: str = "full",
     ingest_concurrency: int = 1,
+    key_ttl: float = 0.0,
 ) -> FastAPI:
     """The service's application.
 
@@ -115,6 +116,9 @@ def create_app(
         Queue again jobs left running (only where one process starts the service).
     sqlite_synchronous : str
         ``"full"`` or ``"normal"`` (SQLite only; see :class:`api.store.Store`).
+    key_ttl : float
+        Seconds a checked key's role is reused without a database read (0: every
+        request reads it). ``torquewatch serve`` uses :data:`KEY_TTL`.
     ingest_concurrency : int
         Batches computed at once in this process (they hold the GIL). 1: measured with
         bench/bench_service.py (2 workers, loaded machine), health p50 / p99 6.4 / 85
@@ -139,7 +143,7 @@ def create_app(
         requeue_running(store)
     runner = JobRunner(store) if run_jobs else None
     res = Resources(store=store, service=StreamService(store, concurrency=ingest_concurrency),
-                    data_dir=folder, jobs=runner)
+                    data_dir=folder, jobs=runner, key_ttl=key_ttl)
 
     @asynccontextmanager
     async def lifespan(_app: FastAPI):  # noqa: ANN202
@@ -196,6 +200,9 @@ def _openapi(app: FastAPI) -> dict[str, object]:
     return app.openapi_schema
 
 
+#: Seconds a server process reuses a checked key's role (a revocation by the CLI or
+#: another worker takes effect within this; through the API at once in that process).
+KEY_TTL = 1.0
 #: GIL switch interval of a server process [s] (Python's default 5 ms): a health read
 #: waiting behind an ingestion computation gets the interpreter after at most this.
 SWITCH_INTERVAL = 0.001
@@ -204,7 +211,8 @@ SWITCH_INTERVAL = 0.001
 def app_from_env() -> FastAPI:
     """The app of one uvicorn worker process: TORQUEWATCH_DATA, TORQUEWATCH_DATABASE,
     TORQUEWATCH_MAX_BODY, TORQUEWATCH_SQLITE_SYNC (set by ``torquewatch serve``),
-    TORQUEWATCH_INGEST_CONCURRENCY (default 1); sets
+    TORQUEWATCH_INGEST_CONCURRENCY (default 1), TORQUEWATCH_KEY_TTL (default
+    :data:`KEY_TTL`); sets
     the process's GIL switch interval to :data:`SWITCH_INTERVAL`."""
     import sys
 
@@ -215,7 +223,9 @@ def app_from_env() -> FastAPI:
         max_body_bytes=int(os.environ.get("TORQUEWATCH_MAX_BODY", MAX_BODY_BYTES)),
         sqlite_synchronous=os.environ.get("TORQUEWATCH_SQLITE_SYNC", "full"),
         ingest_concurrency=int(os.environ.get("TORQUEWATCH_INGEST_CONCURRENCY", "1")),
+        key_ttl=float(os.environ.get("TORQUEWATCH_KEY_TTL", KEY_TTL)),
     )
 
 
-__all__ = ["MAX_BODY_BYTES", "MAX_UPLOAD_BYTES", "BodyLimit", "app_from_env", "create_app"]
+__all__ = ["KEY_TTL", "MAX_BODY_BYTES", "MAX_UPLOAD_BYTES", "BodyLimit", "app_from_env",
+           "create_app"]

@@ -99,6 +99,7 @@ def delete_key(name: str, _: str = _admin, res: Resources = _res) -> Response:
         revoke_key(res.store, name)
     except KeyError as exc:
         raise HTTPException(404, exc.args[0]) from None
+    res.key_cache.clear()
     return Response(status_code=204)
 
 

@@ -87,3 +87,18 @@ def test_key_management_endpoints_need_admin(tmp_path) -> None:
         assert client.delete("/v1/keys/ingest", headers=ha).status_code == 204
         assert client.get("/v1/machines", headers=hw).status_code == 401
         assert client.delete("/v1/keys/ingest", headers=ha).status_code == 404
+
+
+def test_a_cached_key_stops_working_within_its_ttl(tmp_path) -> None:
+    import time
+
+    app = create_app(data_dir=tmp_path, run_jobs=False, key_ttl=0.5)
+    store = app.state.resources.store
+    _, key = create_key(store, "read", "r")
+    h = {"Authorization": f"Bearer {key}"}
+    with TestClient(app) as client:
+        assert client.get("/v1/machines", headers=h).status_code == 200
+        revoke_key(store, "r")  # as the CLI or another worker does: not seen at once
+        assert client.get("/v1/machines", headers=h).status_code == 200
+        time.sleep(0.6)
+        assert client.get("/v1/machines", headers=h).status_code == 401
