@@ -829,7 +829,11 @@ def explain(
             break
         best = max(passing, key=lambda f: f.gain)
         rivals = []
-        for other in passing:
+        # a rival need not clear its own share threshold: if the evidence cannot tell it
+        # from the best one, naming the best one alone would be a guess
+        contenders = [f for f in fits if f.physical and f.gain > GAIN_MIN
+                      and f.gain_robust > 0.5 * GAIN_MIN]
+        for other in contenders:
             if other is best or other.axis != best.axis or other.name == best.name:
                 continue
             e = other.cv_sse - best.cv_sse
