@@ -265,3 +265,17 @@ def test_runs_upload_is_analyze_and_survives_a_restart(tmp_path) -> None:
         doc = _wait_job(client, h, r.json()["id"])
         assert doc["status"] == "failed" and "broken.csv" in doc["error"]
         assert doc["result"] is None
+
+
+def test_upload_over_its_limit_is_413(tmp_path) -> None:
+    app = create_app(data_dir=tmp_path, run_jobs=False, max_upload_bytes=5_000)
+    h = _keys(app)
+    with TestClient(app) as client:
+        client.post("/v1/machines", json={"id": "m", "config": {}}, headers=h["admin"])
+        r = client.post("/v1/runs", data={"machine": "m"}, headers=h["write"],
+                        files={"file": ("big.csv", b"t,q_x,f_x\n" + b"0,0,0\n" * 2000)})
+        assert r.status_code == 413 and "5000" in r.json()["detail"]
+        assert list(tmp_path.glob("uploads/*/*")) == []  # nothing written
+        r = client.post("/v1/runs", data={"machine": "m"}, headers=h["write"],
+                        files={"file": ("small.csv", b"t,q_x,f_x\n0,0,0\n")})
+        assert r.status_code == 202
