@@ -554,10 +554,13 @@ def locate(records: Sequence[PreparedRecord], residual: FloatArray, axis: int,
     edges = np.quantile(q, np.linspace(0, 1, 9))
     k = np.clip(np.searchsorted(edges, q, side="right") - 1, 0, 7)
     means = np.array([r[k == j].mean() if np.any(k == j) else 0.0 for j in range(8)])
-    j = int(np.argmax(np.abs(means)))
+    rms_bin = np.array([np.sqrt(np.mean(r[k == j] ** 2)) if np.any(k == j) else 0.0
+                        for j in range(8)])
+    j = int(np.argmax(rms_bin))
     out["position"] = {"interval": [float(edges[j]), float(edges[j + 1])],
-                       "mean_there": float(means[j]),
-                       "bin_means": [float(m) for m in means]}
+                       "rms_there": float(rms_bin[j]), "mean_there": float(means[j]),
+                       "bin_means": [float(m) for m in means],
+                       "bin_rms": [float(m) for m in rms_bin]}
     span = max(float(np.quantile(q, 0.99) - np.quantile(q, 0.01)), 1e-9)
     band = 0.4 / ((records[0].t[1] - records[0].t[0]) * records[0].decimation)
     w_max = 2 * math.pi * band / max(float(np.quantile(speed, 0.9)), 1e-9)
