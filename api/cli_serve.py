@@ -42,8 +42,32 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     os.environ["TORQUEWATCH_MAX_BODY"] = str(args.max_body or MAX_BODY_BYTES)
     os.environ["TORQUEWATCH_SQLITE_SYNC"] = args.sqlite_sync
     uvicorn.run("api.main:app_from_env", factory=True, host=args.host, port=args.port,
-                workers=args.workers, log_level=args.log_level)
+                workers=args.workers, log_level=args.log_level, **_worker_timeouts(uvicorn))
     return 0
+
+
+#: Seconds a spawned worker may take to answer uvicorn's health ping [s]. uvicorn's default
+#: (5 s) is shorter than a worker's start under load: a spawned worker re-imports the
+#: application (``import api`` measured 5 s at load average 8), misses the ping and is
+#: killed and restarted ("Child process died").
+WORKER_HEALTHCHECK_TIMEOUT = 60
+
+
+def _worker_timeouts(uvicorn_module) -> dict[str, int]:  # noqa: ANN001
+    """Keyword arguments for ``uvicorn.run`` that this uvicorn version supports.
+
+    Examples
+    --------
+    >>> import uvicorn
+    >>> _worker_timeouts(uvicorn)  # uvicorn >= 0.32 has timeout_worker_healthcheck
+    {'timeout_worker_healthcheck': 60}
+    """
+    import inspect
+
+    params = inspect.signature(uvicorn_module.run).parameters
+    if "timeout_worker_healthcheck" in params:
+        return {"timeout_worker_healthcheck": WORKER_HEALTHCHECK_TIMEOUT}
+    return {}
 
 
 def _cmd_keys(args: argparse.Namespace) -> int:

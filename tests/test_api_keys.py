@@ -102,3 +102,28 @@ def test_a_cached_key_stops_working_within_its_ttl(tmp_path) -> None:
         assert client.get("/v1/machines", headers=h).status_code == 200
         time.sleep(0.6)
         assert client.get("/v1/machines", headers=h).status_code == 401
+
+
+def test_serve_gives_workers_a_generous_healthcheck_timeout(tmp_path, monkeypatch) -> None:
+    """A spawned worker re-imports the app; under load that exceeds uvicorn's 5-s ping."""
+    import uvicorn
+
+    calls = []
+
+    def fake_run(app, *, timeout_worker_healthcheck=5, **kw) -> None:  # uvicorn >= 0.32
+        calls.append((app, {**kw, "timeout_worker_healthcheck": timeout_worker_healthcheck}))
+
+    monkeypatch.setattr(uvicorn, "run", fake_run)
+    for name in ("TORQUEWATCH_DATA", "TORQUEWATCH_DATABASE", "TORQUEWATCH_MAX_BODY",
+                 "TORQUEWATCH_SQLITE_SYNC"):
+        monkeypatch.delenv(name, raising=False)
+    assert main(["serve", "--data", str(tmp_path), "--port", "8765", "--workers", "2"]) == 0
+    (app, kw), = calls
+    assert app == "api.main:app_from_env" and kw["factory"] is True
+    assert kw["workers"] == 2 and kw["port"] == 8765 and kw["host"] == "127.0.0.1"
+    assert kw["timeout_worker_healthcheck"] == 60
+    assert (tmp_path / "torquewatch.db").exists()
+    calls.clear()  # an older uvicorn without the option gets none
+    monkeypatch.setattr(uvicorn, "run", lambda app, **kw: calls.append((app, kw)))
+    assert main(["serve", "--data", str(tmp_path)]) == 0
+    assert "timeout_worker_healthcheck" not in calls[0][1]
