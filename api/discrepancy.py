@@ -553,14 +553,18 @@ def locate(records: Sequence[PreparedRecord], residual: FloatArray, axis: int,
     }
     edges = np.quantile(q, np.linspace(0, 1, 9))
     k = np.clip(np.searchsorted(edges, q, side="right") - 1, 0, 7)
-    means = np.array([r[k == j].mean() if np.any(k == j) else 0.0 for j in range(8)])
-    rms_bin = np.array([np.sqrt(np.mean(r[k == j] ** 2)) if np.any(k == j) else 0.0
-                        for j in range(8)])
-    j = int(np.argmax(rms_bin))
+    # per eighth of the travel: the mean residual (a force that does not depend on the
+    # direction) and the mean of residual x sgn(v) (friction-like); the interval is the
+    # one that departs most from the other intervals in either
+    sgn = np.sign(v)
+    even = np.array([r[k == j].mean() if np.any(k == j) else 0.0 for j in range(8)])
+    odd = np.array([(r * sgn)[k == j].mean() if np.any(k == j) else 0.0 for j in range(8)])
+    dev = np.maximum(np.abs(even - np.median(even)), np.abs(odd - np.median(odd)))
+    j = int(np.argmax(dev))
     out["position"] = {"interval": [float(edges[j]), float(edges[j + 1])],
-                       "rms_there": float(rms_bin[j]), "mean_there": float(means[j]),
-                       "bin_means": [float(m) for m in means],
-                       "bin_rms": [float(m) for m in rms_bin]}
+                       "departure_there": float(dev[j]),
+                       "bin_means": [float(m) for m in even],
+                       "bin_means_times_direction": [float(m) for m in odd]}
     span = max(float(np.quantile(q, 0.99) - np.quantile(q, 0.01)), 1e-9)
     band = 0.4 / ((records[0].t[1] - records[0].t[0]) * records[0].decimation)
     w_max = 2 * math.pi * band / max(float(np.quantile(speed, 0.9)), 1e-9)

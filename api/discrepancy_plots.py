@@ -40,7 +40,7 @@ def plot_explain(traces: dict, document: dict, out_dir: Path) -> tuple[Path, ...
         loc = document["location"].get(axis, {})
         if "position" in loc:
             lo, hi = loc["position"]["interval"]
-            ax[1].axvspan(lo, hi, color="orange", alpha=0.2, label="largest residual RMS")
+            ax[1].axvspan(lo, hi, color="orange", alpha=0.2, label="located interval")
             ax[1].legend(fontsize=7)
         for finding in document["findings"]:
             if finding["axis"] == axis and "interval" in finding["where"]:
