@@ -252,7 +252,11 @@ async def fleet_health(_: str = _read, res: Resources = _res) -> dict:
         doc = json.loads(r.health)
         for axis, h in doc["health"].items():
             entries.append({"machine": r.id, "axis": axis, "status": h.get("status"),
-                            "t_last": r.t_last, "open_alarms": h.get("open_alarms", [])})
+                            "t_last": r.t_last, "open_alarms": h.get("open_alarms", []),
+                            "stale": bool(h.get("stale", False)),
+                            "t_trusted": h.get("t_trusted"),
+                            "baseline_needed": h.get("baseline_needed"),
+                            "reason": h.get("reason")})
     return {"machines": len(rows), "entries": entries}
 
 

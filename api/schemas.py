@@ -94,6 +94,13 @@ class FleetEntry(BaseModel):
     status: str
     t_last: float | None
     open_alarms: list[str]
+    stale: bool = Field(False, description="the latest trusted estimate is older than "
+                        "stale_after")
+    t_trusted: float | None = Field(None, description="time of the latest trusted (excited "
+                                    "and calibrated) estimate [s]")
+    baseline_needed: float | None = Field(None, description="seconds of excited recording "
+                                          "still needed to calibrate [s]")
+    reason: str | None = Field(None, description="why the status is what it is, in words")
 
 
 class FleetHealth(BaseModel):

@@ -80,6 +80,13 @@ def test_machines_crud(env) -> None:
     assert health["machine"] == "table-1" and health["t_last"] is None
     assert {a: v["status"] for a, v in health["health"].items()} == {
         "x": "not_enough_baseline", "y": "not_enough_baseline"}
+    fleet = client.get("/v1/health", headers=h["read"]).json()
+    need = health["health"]["x"]["baseline_needed"]
+    assert need > 0
+    assert fleet == {"machines": 1, "entries": [
+        {"machine": "table-1", "axis": a, "status": "not_enough_baseline", "t_last": None,
+         "open_alarms": [], "stale": False, "t_trusted": None, "baseline_needed": need,
+         "reason": "no samples yet"} for a in ("x", "y")]}
     r = client.post("/v1/machines", json={"id": "bad", "config": {"identification": {
         "window": -1.0}}}, headers=h["admin"])
     assert r.status_code == 422 and "window" in r.json()["detail"][0]["msg"]
@@ -184,8 +191,13 @@ def test_alarm_lifecycle_ack_and_clear(env) -> None:
                        headers=h["write"]).status_code == 404
     fleet = client.get("/v1/health", headers=h["read"]).json()
     assert fleet["machines"] == 1
+    x = health["health"]["x"]
+    assert x["t_trusted"] == pytest.approx(239.9) and x["stale"] is False
     assert fleet["entries"] == [{"machine": "drive-1", "axis": "x", "status": "healthy",
-                                 "t_last": pytest.approx(239.9), "open_alarms": []}]
+                                 "t_last": pytest.approx(239.9), "open_alarms": [],
+                                 "stale": False, "t_trusted": x["t_trusted"],
+                                 "baseline_needed": x["baseline_needed"],
+                                 "reason": x.get("reason")}]
 
 
 @pytest.mark.slow
