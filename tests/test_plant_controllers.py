@@ -44,6 +44,7 @@ def test_integral_removes_a_constant_offset() -> None:
     assert np.all(np.abs(mean_pid) < np.abs(mean_pd) / 20.0)
 
 
+@pytest.mark.slow
 def test_nominal_feed_forward_reduces_the_tracking_error() -> None:
     for traj in (Circle(), VaryingCircle(swing_period=4.0)):
         # the feed-forward uses the nominal (rigid, model-matched) table; the plant is
