@@ -838,7 +838,13 @@ def _trusted_health(health: dict, result: object, channels: Sequence[Channel],
         h["not_excited"] = since
         if status != "not_enough_baseline":
             change = _baseline_steadiness(result, chans, base.n_rows, config)
-            if change:
+            if change and status in ("break", "wear"):
+                # an open alarm stands; the change inside the baseline is reported with it
+                h["baseline_change"] = change
+                notes.append(f"axis {axis}: a change inside the baseline too: " + "; ".join(
+                    f"{k} by {v['change']:.3g} at about t = {v['at']:.4g} s"
+                    for k, v in change.items()))
+            elif change:
                 status = "not_enough_baseline"
                 h["baseline_change"] = change
                 h["baseline_needed"] = float(

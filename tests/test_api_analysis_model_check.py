@@ -33,17 +33,17 @@ def test_each_criterion_alone_fails_the_axis() -> None:
     # white residual (rho = 0) but a quarter and more of the force unexplained
     c = _check(RELATIVE_ERROR_MAX + 0.01, 1.0)
     assert not c.fits and "relative force error" in c.reasons[0]
-    # rho = 0.9 (kappa = 19): e sqrt(rho) = 0.24 * 0.949 = 0.228 > 0.2
-    c = _check(0.24, 19.0)
-    assert not c.fits and c.structured_error == pytest.approx(0.24 * np.sqrt(0.9), rel=1e-12)
+    # rho = 0.9 (kappa = 19): e sqrt(rho) = 0.34 * 0.949 = 0.323 > 0.3
+    c = _check(0.34, 19.0)
+    assert not c.fits and c.structured_error == pytest.approx(0.34 * np.sqrt(0.9), rel=1e-12)
     assert "structured force error" in " ".join(c.reasons)
     # the same error, white: fits (noise, not model error)
-    assert _check(0.24, 1.0).fits
+    assert _check(0.34, 1.0).fits
     # Coulomb 3.1 std below zero is inadmissible; 2.9 std below is not
     assert not _check(0.05, 1.0, theta=(4.0, -0.31, 20.0)).fits
     assert _check(0.05, 1.0, theta=(4.0, -0.29, 20.0)).fits
     assert Z_ADMISSIBLE == 3.0 and STRUCTURED_ERROR_MAX < RELATIVE_ERROR_MAX
-    d = _check(0.3, 1.0).to_dict()
+    d = _check(0.4, 1.0).to_dict()
     assert d["fits"] is False and "torquewatch explain" in d["advice"]
     assert "advice" not in _check(0.05, 1.0).to_dict()
 
@@ -70,7 +70,7 @@ def _unmodelled(path: Path, *, amplitude: float, break_at: float | None = None) 
 
 @pytest.mark.slow
 def test_a_model_that_does_not_fit_gives_no_alarm(tmp_path) -> None:
-    # measured: the fitting recording has e = 0.02, the unmodelled one e = 0.5
+    # measured: the fitting recording has e = 0.004, the unmodelled one e = 0.486
     good = analyze([_unmodelled(tmp_path / "good.parquet", amplitude=0.0, break_at=40.0)],
                    workers=1)
     assert good.status == {"x": "break"} and good.health["x"]["model_check"]["fits"]
