@@ -755,6 +755,8 @@ def explain(
     plan = model_plan(config, first.axis_names, units, where=where)
     spec = plan.spec()
     names = spec.axis_names
+    if config.controller is not None:  # refuse a bad [controller] before the search
+        controller_from_config(config.controller, spec.n_dof, config.source)
 
     filters = replace(config.filters, zero_order_hold=True)
 
