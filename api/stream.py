@@ -30,6 +30,19 @@ axis whose model does not explain its force gets status ``model_mismatch`` with 
 check's figures and advice, and no break or wear alarm (its alarms are withheld, not
 stored). Every axis dict carries ``model_check`` once it is known.
 
+analyze's gating (:mod:`api.analysis`, its functions on the stream's windows), so that
+the stream answers as analyze on the same recording: windows after the baseline whose
+RMS speed (api.runs' rule, per raw window of the samples) is outside the baseline's
+range widened by 10 % count as not excited (``_outside_operating_range``; the range is
+``MachineState.operating_range``); ``stale_after``, unless configured, is analyze's
+(``_stale_after``, from the baseline's windows); the monitor's health is read as analyze
+reads it (``_trusted_health``): the baseline's own step test turns an axis whose
+baseline holds a persistent change (a fault inside the baseline, which the monitor,
+calibrated on it, cannot see) into ``not_enough_baseline`` with ``baseline_change``;
+stale estimates into ``not_excited``. The windows fed to the monitor are kept for it
+(the baseline and the latest HISTORY_WINDOWS after it). Not yet: ``not_modelled`` for
+serial arms (analyze knows them by their file format; a stream has none).
+
 State: the identification stream is saved as a pickle (its arrays and counters, exact
 to the bit) and the monitor as its own JSON form (:meth:`monitor.Monitor.to_json`, an
 exact round trip). :class:`StreamService` writes both, with the batch's estimates,
@@ -63,6 +76,11 @@ from .store import Store, alarms, estimates, machines
 #: Layout of the pickled identification state (bump when IdentificationStream changes).
 STREAM_STATE_VERSION = 1
 _RETRIES = 50
+#: Windows after the baseline kept for analyze's gating (the baseline's step test reads
+#: the level after the baseline on them; the operating range's share): the state is
+#: written with every batch, so it is bounded; 1800 windows = 1 h at 2 s (a stream
+#: longer than that is tested against its latest hour, analyze against all of it).
+HISTORY_WINDOWS = 1800
 #: Least estimates in a baseline (the monitor's minimum for a noise model), unless
 #: ``[baseline] min_samples`` says otherwise.
 BASELINE_SAMPLES = 20
@@ -139,6 +157,17 @@ class MachineState:
     base_fit: IdentificationStream | None = None
     model_check: dict | None = None
     t_first: float | None = None
+    # analyze's gating (module doc): raw-window speed sums, from raw window speed_j0 on
+    speed_j0: int = 0
+    speed_sum: FloatArray = field(default_factory=lambda: np.zeros(0))
+    speed_n: FloatArray = field(default_factory=lambda: np.zeros(0))
+    q_prev: FloatArray | None = None
+    #: the windows fed to the monitor: t_mid, theta, excitation (as fed), variance, speed
+    hist: dict | None = None
+    base_n: int = 0
+    operating_range: dict | None = None
+    stale_after: float | None = None
+    _trusted: tuple | None = field(default=None, repr=False, compare=False)
 
     # -- persistence --------------------------------------------------------------------
     def dump_stream(self) -> bytes | None:
@@ -149,7 +178,12 @@ class MachineState:
                              "stream": self.stream, "units": self.units,
                              "pending": self.pending, "base_t0": self.base_t0,
                              "t_end_last": self.t_end_last, "base_fit": self.base_fit,
-                             "model_check": self.model_check, "t_first": self.t_first},
+                             "model_check": self.model_check, "t_first": self.t_first,
+                             "speed": (self.speed_j0, self.speed_sum, self.speed_n,
+                                       self.q_prev),
+                             "hist": self.hist, "base_n": self.base_n,
+                             "operating_range": self.operating_range,
+                             "stale_after": self.stale_after},
                             protocol=pickle.HIGHEST_PROTOCOL)
 
     def dump_monitor(self) -> str | None:
@@ -171,6 +205,9 @@ class MachineState:
             st.pending, st.base_t0, st.t_end_last = d["pending"], d["base_t0"], d["t_end_last"]
             st.base_fit, st.model_check = d["base_fit"], d["model_check"]
             st.t_first = d["t_first"]
+            st.speed_j0, st.speed_sum, st.speed_n, st.q_prev = d["speed"]
+            st.hist, st.base_n = d["hist"], d["base_n"]
+            st.operating_range, st.stale_after = d["operating_range"], d["stale_after"]
         if monitor_state is not None:
             st.monitor = Monitor.from_json(monitor_state)
         return st
@@ -249,6 +286,7 @@ class MachineState:
                 self.stream.update(t, q, f)
             except ValueError as exc:
                 raise BatchError(("body", "t"), str(exc)) from None
+        self._add_speed(q)
         self.t_last = float(t[-1])
         self.n_samples += n
         if self.base_fit is not None:
@@ -269,10 +307,13 @@ class MachineState:
         exc = np.where(bad, 0.0, w.excitation)
         var = np.where(bad, 0.0, std * std)
         self.t_end_last = float(w.t_end[-1])
+        speed = self._window_speed(w.t_start)
         if self.monitor is not None:
+            exc = np.where(self._outside_range(t_mid, speed)[:, None], 0.0, exc)
+            self._remember(t_mid, w.theta, exc, var, speed)
             changed = self._monitor_rows(t_mid, w.theta, exc, var)
         else:
-            changed = self._calibrate((w.t_start, w.t_end, t_mid, w.theta, exc, var))
+            changed = self._calibrate((w.t_start, w.t_end, t_mid, w.theta, exc, var, speed))
         data = np.column_stack([w.t_start, w.t_end, w.relative_error, w.theta, std,
                                 w.excitation]).astype("<f8")
         rows = [{"t": float(t_mid[i]), "data": data[i].tobytes()} for i in range(t_mid.size)]
@@ -282,8 +323,8 @@ class MachineState:
         """Keep the windows until the baseline stretch is complete, then start the
         monitor on all of them (module doc); returns the alarms changed."""
         self.pending.append(part)
-        t_start, t_end, t_mid, theta, exc, var = (np.concatenate(x) for x in
-                                                  zip(*self.pending, strict=True))
+        t_start, t_end, t_mid, theta, exc, var, speed = (np.concatenate(x) for x in
+                                                         zip(*self.pending, strict=True))
         if self.base_t0 is None:
             self.base_t0 = float(t_start[0])
         d = baseline_duration(self.config)
@@ -293,10 +334,136 @@ class MachineState:
         span = float(t_mid[n - 1] - t_mid[0])
         settings = replace(monitor_settings(self.config),
                            baseline_duration=span if span > 0 else 1e-9)
+        self.base_n = n
+        self.stale_after = self._derived_stale_after(t_mid, exc, var, settings)
+        if settings.stale_after is None:
+            settings = replace(settings, stale_after=self.stale_after)
         self.monitor = Monitor(self.stream.spec.param_labels, settings=settings,
                                causes=self.config.causes, axes=self.axes)
         self.pending = []
+        self._remember(t_mid[:n], theta[:n], exc[:n], var[:n], speed[:n])
+        if t_mid.size > n:  # the windows past the baseline: only at speeds it saw
+            exc = exc.copy()
+            exc[n:] = np.where(self._outside_range(t_mid[n:], speed[n:])[:, None], 0.0,
+                               exc[n:])
+            self._remember(t_mid[n:], theta[n:], exc[n:], var[n:], speed[n:])
         return self._monitor_rows(t_mid, theta, exc, var)
+
+    # -- analyze's gating ---------------------------------------------------------------
+    def _raw_window(self) -> int:
+        """Samples per raw window of the speed sums (api.runs' rule)."""
+        dt = self.stream.dt
+        return max(self.config.filters.decimation, round(stream_window(self.config) / dt))
+
+    def _add_speed(self, q: FloatArray) -> None:
+        """Add |dq|^2 of the batch to its raw windows (as api.runs does for analyze: sample
+        k's squared finite-difference speed sum_i ((q_ik - q_i,k-1) / dt)^2, to window
+        (k // samples per window))."""
+        dt = self.stream.dt
+        prev = q[:1] if self.q_prev is None else self.q_prev
+        v2 = np.sum(np.diff(np.concatenate((prev, q)), axis=0) ** 2, axis=1) / dt**2
+        j = (self.n_samples + np.arange(q.shape[0])) // self._raw_window() - self.speed_j0
+        size = int(j[-1]) + 1
+        if size > self.speed_n.size:
+            grow = np.zeros(size - self.speed_n.size)
+            self.speed_sum = np.concatenate((self.speed_sum, grow))
+            self.speed_n = np.concatenate((self.speed_n, grow))
+        self.speed_sum = self.speed_sum + np.bincount(j, weights=v2, minlength=size)
+        self.speed_n = self.speed_n + np.bincount(j, minlength=size)
+        self.q_prev = q[-1:].copy()
+
+    def _window_speed(self, t_start: FloatArray) -> FloatArray:
+        """RMS speed of the windows starting at `t_start` (api.runs' rule); the sums of
+        the windows before the last one are then dropped."""
+        dt = self.stream.dt
+        jw = np.round((t_start - self.t_first) / dt).astype(np.int64) // self._raw_window()
+        k = np.clip(jw - self.speed_j0, 0, max(0, self.speed_n.size - 1))
+        speed = np.sqrt(self.speed_sum[k] / np.maximum(self.speed_n[k], 1.0))
+        drop = int(min(k[-1], self.speed_n.size))
+        self.speed_sum, self.speed_n = self.speed_sum[drop:], self.speed_n[drop:]
+        self.speed_j0 += drop
+        return speed
+
+    def _remember(self, t: FloatArray, theta: FloatArray, exc: FloatArray, var: FloatArray,
+                  speed: FloatArray) -> None:
+        new = {"t": t, "theta": theta, "excitation": exc, "variance": var, "speed": speed}
+        if self.hist is None:
+            self.hist = {k: np.array(v) for k, v in new.items()}
+        else:
+            self.hist = {k: np.concatenate((self.hist[k], v)) for k, v in new.items()}
+        extra = self.hist["t"].size - self.base_n - HISTORY_WINDOWS
+        if extra > 0:  # the baseline and the latest HISTORY_WINDOWS windows after it
+            keep = np.r_[0:self.base_n, self.base_n + extra:self.hist["t"].size]
+            self.hist = {k: v[keep] for k, v in self.hist.items()}
+
+    def _outside_range(self, t: FloatArray, speed: FloatArray) -> FloatArray:
+        """Windows (after the baseline) at an RMS speed the baseline did not see:
+        api.analysis' operating-range check; they count as not excited."""
+        from types import SimpleNamespace
+
+        from .analysis import _outside_operating_range
+
+        base = self.hist["speed"][:self.base_n]
+        old = self.hist["speed"][self.base_n:]
+        all_speed = np.concatenate((base, old, speed))
+        t_all = np.concatenate((self.hist["t"], t))
+        table = SimpleNamespace(speed=all_speed, theta=np.zeros((all_speed.size, 1)),
+                                n_rows=all_speed.size, t_history=t_all)
+        mask, ranges = _outside_operating_range(table, self.axes, self.base_n)
+        if ranges:
+            self.operating_range = ranges
+        return mask[all_speed.size - speed.size:, 0]
+
+    def _derived_stale_after(self, t: FloatArray, exc: FloatArray, var: FloatArray,
+                             settings) -> float:  # noqa: ANN001
+        """analyze's stale_after from the baseline's windows (api.analysis._stale_after)."""
+        from types import SimpleNamespace
+
+        from monitor import monitored_channels
+
+        from .analysis import _stale_after
+
+        channels = monitored_channels(self.stream.spec.param_labels, settings.parameters,
+                                      axes=self.axes)
+        table = SimpleNamespace(n_rows=t.size, t_history=t, excitation=exc,
+                                std=np.where(exc > 0, np.sqrt(var), np.inf))
+        used = replace(self.config, monitor=settings)
+        return _stale_after(table, channels, self.base_n, stream_window(self.config), used)
+
+    def _trusted_health(self, health: dict) -> dict:
+        """analyze's reading of the monitor's health (api.analysis._trusted_health): the
+        baseline's own step test (a fault inside the baseline -> not_enough_baseline with
+        baseline_change), not_excited after stale_after, not_enough_baseline with the
+        reason; cached until the next window."""
+        from types import SimpleNamespace
+
+        from monitor.baseline import _aggregate_run
+
+        from .analysis import BaselineChoice, _trusted_health
+
+        n = 0 if self.hist is None else int(self.hist["t"].size)
+        key = (n, self.t_end_last)  # a new window changes t_end_last
+        if self._trusted is not None and self._trusted[0] == key:
+            return {a: dict(h) for a, h in self._trusted[1].items()}
+        mon = self.monitor
+        settings = monitor_settings(self.config)
+        if n:
+            bins = _aggregate_run(self.hist["t"], self.hist["theta"],
+                                  self.hist["excitation"], self.hist["variance"],
+                                  mon.channels, settings, flush=True)
+            t, valid, value = bins.t, bins.valid, bins.value
+        else:
+            t, valid, value = np.zeros(0), np.zeros((0, len(mon.channels)), bool), None
+        result = SimpleNamespace(baseline=mon.baseline, t=t, valid=valid, value=value)
+        # one bin per window unless the config bins the monitor's samples
+        speed = self.hist["speed"] if n and settings.sample_period is None else None
+        table = SimpleNamespace(t_history=t, n_rows=int(t.size), speed=speed)
+        base = BaselineChoice(n_rows=max(1, self.base_n), reason="[baseline] duration")
+        used = replace(self.config, monitor=settings)
+        stale = self.stale_after if self.stale_after is not None else math.inf
+        out = _trusted_health(health, result, mon.channels, stale, base, table, used, [])
+        self._trusted = (key, out)
+        return {a: dict(h) for a, h in out.items()}
 
     def _finish_base_fit(self) -> None:
         """The batch fit of the first [baseline] duration seconds of samples, once they
@@ -418,6 +585,8 @@ class MachineState:
             return {"t_last": self.t_last, "health": health, "alarms": []}
         doc = self.monitor.health().to_dict()
         health = {a: dict(h) for a, h in doc["health"].items()}
+        if self.mode == "samples":
+            health = self._trusted_health(health)
         all_alarms = []
         for a in doc["alarms"]:
             a = dict(a)
@@ -441,6 +610,8 @@ class MachineState:
                 h["open_alarms"] = []
                 if withheld[axis]:
                     h["alarms_withheld"] = withheld[axis]
+                for k in ("baseline_needed", "recording_needed", "baseline_change"):
+                    h.pop(k, None)
                 continue
             mine = [a for a in active if a["axis"] == axis]
             h["open_alarms"] = [a["id"] for a in mine]

@@ -71,6 +71,71 @@ def test_streamed_recording_gives_the_alarms_of_analyze(recording) -> None:
 
 
 @pytest.mark.slow
+def test_a_fault_inside_the_baseline_gives_not_enough_baseline_as_analyze(recording) -> None:
+    """[baseline] duration 80 s takes in the break at 63 s: the monitor is calibrated on
+    it and cannot see it; analyze's step test on the baseline finds it (issue 9: the
+    stream answers as analyze on the same recording)."""
+    path, samples = recording
+    config = machine_config_from_mapping({**BREAK_CONFIG, "baseline": {"duration": 80.0}})
+    report = analyze([path], machine_config=config, workers=1)
+    st, _ = _stream(samples, config, 1000, reload=False)
+    health = st.health({})["health"]
+    assert report.status == {"x": "healthy", "y": "not_enough_baseline"}
+    assert {a: h["status"] for a, h in health.items()} == report.status
+    got, want = health["y"]["baseline_change"], report.health["y"]["baseline_change"]
+    assert set(got) == set(want) == {"coulomb"}
+    # the same step; the stream's windows are those of analyze but its last (still open)
+    # and its excitation reference (the baseline's motion, not the first 300 s)
+    assert got["coulomb"]["at"] == pytest.approx(want["coulomb"]["at"], abs=2.0)
+    assert abs(got["coulomb"]["at"] - BREAK_T) <= 2.0
+    assert got["coulomb"]["change"] == pytest.approx(want["coulomb"]["change"], rel=0.02)
+    assert got["coulomb"]["change"] > 3.0  # 4 N -> 8 N
+    assert "not steady" in health["y"]["reason"] and "baseline_change" not in health["x"]
+    assert health["y"]["open_alarms"] == [] and st.health({})["alarms"] == []
+    # operating range: the baseline's RMS speeds widened by 10 %, as analyze's
+    want_range = report.baseline["operating_range"]
+    for k in ("speed_low", "speed_high"):
+        assert st.operating_range[k] == pytest.approx(want_range[k], rel=1e-6)
+    assert st.operating_range["outside_share"] == want_range["outside_share"] == 0.0
+    # the step test and the range survive a reload (the service's restart)
+    back = MachineState.load(config, st.mode, st.dump_stream(), st.dump_monitor(),
+                             st.t_last, st.n_samples)
+    assert json.dumps(back.health({})) == json.dumps(st.health({}))
+
+
+@pytest.mark.slow
+def test_windows_outside_the_baseline_s_speeds_are_not_compared(recording,
+                                                                 monkeypatch) -> None:
+    """After the baseline the recording is replayed at 1.5 times the speed (time
+    scaled by 1 / 1.5, force too except that inertia is not scaled: only the speed
+    matters here): every later window is outside the range and counts as not excited."""
+    import api.stream
+
+    monkeypatch.setattr(api.stream, "HISTORY_WINDOWS", 30)  # the kept history is bounded
+    _, samples = recording
+    config = machine_config_from_mapping(BREAK_CONFIG)
+    st = MachineState(config=config)
+    t = samples.t
+    cut = int(np.searchsorted(t, 50.0))
+    q = samples.q.copy()
+    # the later part moves 1.5 times as far per sample: RMS speed x 1.5
+    q[cut:] = q[cut - 1] + 1.5 * (q[cut:] - q[cut - 1])
+    from dataclasses import replace
+
+    fast = replace(samples, q=q)
+    for body in batches(fast, 1000):
+        st.ingest_samples(np.array(body["t"]), body["axes"])
+    assert st.hist["t"].size == st.base_n + 30 == 20 + 30
+    assert st.hist["t"][-1] == pytest.approx(123.0, abs=0.01) and st.hist["t"][st.base_n] > 60.0
+    # the latest 30 windows (65-125 s) are all outside the range
+    assert st.operating_range["outside_share"] == 1.0
+    health = st.health({})["health"]
+    assert {a: h["status"] for a, h in health.items()} == {"x": "not_excited",
+                                                            "y": "not_excited"}
+    assert st.health({})["alarms"] == []
+
+
+@pytest.mark.slow
 def test_reloading_after_every_batch_equals_the_uninterrupted_stream_to_the_bit(
         recording) -> None:
     _, samples = recording
