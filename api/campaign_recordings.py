@@ -436,9 +436,10 @@ def run_recordings_campaign(spec: RecordingCampaignSpec, out_dir: str | os.PathL
                             progress: Progress | None = None) -> RecordingCampaignResult:
     """Generate the set into ``out_dir/recordings``, analyze and score every recording.
 
-    Two phases, each spread over `workers` processes (default the usable cores; the
-    result does not depend on it): the groups (controller x trajectory) are simulated
-    and their recordings written; then every recording is analysed and scored. With
+    Spread over `workers` processes (default the usable cores; the result does not
+    depend on it): the groups (controller x trajectory) are simulated and their
+    recordings written, and each recording is analysed and scored as soon as its group
+    is written. With
     `reuse` (default), a folder that already holds the recordings of the same set
     (``recordings/manifest.json`` equal, every file present) is analysed again without
     simulating: the recordings do not depend on the analysis, so a re-measurement after
@@ -489,22 +490,31 @@ def run_recordings_campaign(spec: RecordingCampaignSpec, out_dir: str | os.PathL
             rows.append(_analyze_case(case, out, spec.format, config_path))
             tick(1.0)
     else:
+        # a group's recordings are analysed as soon as it is simulated (pipelined)
+        to_make = {(c.part, c.index) for g in groups for c in g.cases}
+        ready = [c for c in cases if (c.part, c.index) not in to_make]
         with ProcessPoolExecutor(max_workers=workers) as pool:
-            pending = {pool.submit(_simulate_group, g, out, spec.format) for g in groups}
-            while pending:
-                finished, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+            sims = {pool.submit(_simulate_group, g, out, spec.format): g for g in groups}
+            analyses = {pool.submit(_analyze_case, c, out, spec.format, config_path)
+                        for c in ready}
+            while sims or analyses:
+                finished, _ = wait(set(sims) | analyses, timeout=0.5,
+                                   return_when=FIRST_COMPLETED)
                 for f in finished:
-                    f.result()
-                    tick(sim_weight)
-            manifest.write_text(_manifest(spec))
-            futures = {pool.submit(_analyze_case, c, out, spec.format, config_path): c
-                       for c in cases}
-            pending = set(futures)
-            while pending:
-                finished, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
-                for f in finished:
-                    rows.append(f.result())
-                    tick(1.0)
+                    if f in sims:
+                        group = sims.pop(f)
+                        f.result()
+                        tick(sim_weight)
+                        analyses |= {pool.submit(_analyze_case, c, out, spec.format,
+                                                 config_path) for c in group.cases}
+                        if not sims:
+                            manifest.write_text(_manifest(spec))
+                    else:
+                        analyses.discard(f)
+                        rows.append(f.result())
+                        tick(1.0)
+            if not groups:
+                manifest.write_text(_manifest(spec))
     rows.sort(key=lambda r: (PARTS.index(str(r["part"])), int(r["index"])))
     summary = summarize_recordings(rows, spec)
     result = RecordingCampaignResult(spec=spec, rows=tuple(rows), summary=summary, out_dir=out)

@@ -559,3 +559,27 @@ def test_cli_mode_must_agree_with_the_file(tmp_path, capsys) -> None:
                           str(tmp_path / "o")])
     assert code == 2
     assert "disagrees" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_recordings_campaign_reuses_a_folder_that_holds_the_set(quick_recordings, tmp_path) -> None:
+    import shutil
+
+    from api.campaign_recordings import run_recordings_campaign
+
+    _, out = quick_recordings
+    copy = tmp_path / "again"
+    shutil.copytree(out, copy)
+    made = {p.name: p.stat().st_mtime_ns for p in (copy / "recordings").glob("*.parquet")}
+    again = run_recordings_campaign(RecordingCampaignSpec(quick=True), copy, workers=1)
+    # analysed again, not simulated again: the recordings are the same files
+    assert {p.name: p.stat().st_mtime_ns for p in (copy / "recordings").glob("*.parquet")} == made
+    before = pd.read_parquet(out / "runs.parquet")
+    assert list(again.to_frame()["answer"]) == list(before["answer"])
+    assert list(again.to_frame()["n_alarms"]) == list(before["n_alarms"])
+    # the folder says which set it holds; another seed is another set (made anew)
+    from api.campaign_recordings import _manifest
+
+    manifest = (copy / "recordings" / "manifest.json").read_text()
+    assert manifest == _manifest(RecordingCampaignSpec(quick=True))
+    assert manifest != _manifest(RecordingCampaignSpec(quick=True, seed=1))
