@@ -11,7 +11,8 @@ PostgreSQL in a throwaway cluster started by ``tests/_pg.py`` where one can be s
    (default 30) of `--batch-size` samples (default 1000: t, q and f of axes x and y at
    1 kHz; a sum of sinusoids through the cartesian model's force plus 0.5 N noise, the
    recording of ``bench/bench_analyze.py``), while `--health-clients` clients (default
-   5) query ``GET /v1/machines/{id}/health`` of random machines, every fifth request
+   5, threads of a separate process: their own GIL, so that the latency measured is
+   the server's) query ``GET /v1/machines/{id}/health`` of random machines, every fifth request
    ``GET /v1/health`` (the fleet) instead, back to back (``--health-interval S``: one
    request every S seconds per client, as dashboards polling). Every request body is encoded
    before the clock starts, so the clients' cost is the HTTP exchange only.
@@ -252,26 +253,81 @@ def _health_client(host: str, port: int, key: str, ids: Sequence[str], seed: int
         conn.close()
 
 
-def idle_health(base: str, key: str, ids: Sequence[str], *, clients: int, seconds: float,
-                seed: int, interval: float = 0.0) -> dict[str, object]:
-    """Health latency with no ingestion running (the read path alone)."""
-    host, port_text = base.split(":")
+def _health_process(host: str, port: int, key: str, ids: Sequence[str], clients: int,
+                    seed: int, interval: float, ready, go, stop, out) -> None:  # noqa: ANN001
+    """The health clients, as threads of their own process (its own GIL: the latency
+    measured is the server's, not this benchmark's ingest clients'): they start at `go`,
+    stop at `stop` (multiprocessing events) and send (machine latencies, fleet
+    latencies, errors, CPU seconds of this process) through the pipe `out`."""
     start = threading.Barrier(clients + 1)
-    stop = threading.Event()
+    halt = threading.Event()
     lat_machine: list[float] = []
     lat_fleet: list[float] = []
     errors: list[str] = []
     lock = threading.Lock()
     threads = [threading.Thread(target=_health_client, args=(
-        host, int(port_text), key, ids, seed + j, start, stop, lat_machine, lat_fleet, errors,
-        lock, interval)) for j in range(clients)]
+        host, port, key, ids, seed + j, start, halt, lat_machine, lat_fleet, errors, lock,
+        interval)) for j in range(clients)]
     for th in threads:
         th.start()
+    ready.set()
+    go.wait()
     start.wait()
-    time.sleep(seconds)
-    stop.set()
+    stop.wait()
+    halt.set()
     for th in threads:
         th.join()
+    out.send((lat_machine, lat_fleet, errors, time.process_time()))
+    out.close()
+
+
+class HealthClients:
+    """`clients` health clients in a separate process (:func:`_health_process`); `start()`
+    lets them go, `finish()` stops them and returns (machine latencies, fleet latencies,
+    errors, their CPU seconds)."""
+
+    def __init__(self, base: str, key: str, ids: Sequence[str], *, clients: int, seed: int,
+                 interval: float) -> None:
+        import multiprocessing as mp
+
+        ctx = mp.get_context("fork")  # before this process starts its client threads
+        host, port_text = base.split(":")
+        self._ready, self._go, self._stop = ctx.Event(), ctx.Event(), ctx.Event()
+        self._recv, send = ctx.Pipe(duplex=False)
+        self._proc = ctx.Process(target=_health_process, args=(
+            host, int(port_text), key, list(ids), clients, seed, interval, self._ready,
+            self._go, self._stop, send), daemon=True)
+        self._proc.start()
+        send.close()
+        if not self._ready.wait(60):
+            self._proc.kill()
+            msg = "the health-client process did not start within 60 s"
+            raise RuntimeError(msg)
+
+    def start(self) -> None:
+        self._go.set()
+
+    def finish(self) -> tuple[list[float], list[float], list[str], float]:
+        self._go.set()
+        self._stop.set()
+        try:
+            if not self._recv.poll(120):
+                msg = "the health clients did not stop within 120 s"
+                raise RuntimeError(msg)
+            return self._recv.recv()
+        finally:
+            self._proc.join(10)
+            if self._proc.is_alive():
+                self._proc.kill()
+
+
+def idle_health(base: str, key: str, ids: Sequence[str], *, clients: int, seconds: float,
+                seed: int, interval: float = 0.0) -> dict[str, object]:
+    """Health latency with no ingestion running (the read path alone)."""
+    health = HealthClients(base, key, ids, clients=clients, seed=seed, interval=interval)
+    health.start()
+    time.sleep(seconds)
+    lat_machine, lat_fleet, errors, _ = health.finish()
     return {"idle_p50": _quantile(lat_machine, 0.50), "idle_p99": _quantile(lat_machine, 0.99),
             "idle_n": len(lat_machine), "idle_fleet_n": len(lat_fleet), "errors": errors}
 
@@ -282,13 +338,12 @@ def run_load(base: str, key: str, ids: Sequence[str], bodies: Sequence[bytes], *
     """One round: a client per machine posts `bodies` in order while others read health."""
     host, port_text = base.split(":")
     port = int(port_text)
-    stop_health = threading.Event()
-    start = threading.Barrier(len(ids) + health_clients + 1)
+    health = HealthClients(base, key, ids, clients=health_clients, seed=seed,
+                           interval=health_interval) if health_clients else None
+    start = threading.Barrier(len(ids) + 1)
     accepted = [0] * len(ids)
     t_done = [0.0] * len(ids)
     errors: list[str] = []
-    lat_machine: list[float] = []
-    lat_fleet: list[float] = []
     lock = threading.Lock()
     t_start = [0.0]
 
@@ -314,18 +369,17 @@ def run_load(base: str, key: str, ids: Sequence[str], bodies: Sequence[bytes], *
             conn.close()
 
     threads = [threading.Thread(target=ingest, args=(i,)) for i in range(len(ids))]
-    threads += [threading.Thread(target=_health_client, args=(
-        host, port, key, ids, seed + j, start, stop_health, lat_machine, lat_fleet, errors,
-        lock, health_interval)) for j in range(health_clients)]
     for th in threads:
         th.start()
     t_start[0] = time.perf_counter()
+    if health is not None:
+        health.start()
     start.wait()
-    for th in threads[: len(ids)]:
+    for th in threads:
         th.join()
-    stop_health.set()
-    for th in threads[len(ids):]:
-        th.join()
+    lat_machine, lat_fleet, health_errors, health_cpu = (
+        health.finish() if health is not None else ([], [], [], 0.0))
+    errors += health_errors
     wall = max(t_done) - t_start[0]
     n = sum(accepted)
     return {
@@ -339,6 +393,7 @@ def run_load(base: str, key: str, ids: Sequence[str], bodies: Sequence[bytes], *
         "fleet_p50": _quantile(lat_fleet, 0.50),
         "fleet_p99": _quantile(lat_fleet, 0.99),
         "fleet_n": len(lat_fleet),
+        "cpu_health_clients": health_cpu,
         "errors": errors,
     }
 
@@ -394,7 +449,8 @@ def bench_store(name: str, store_args: Sequence[str], bodies: Sequence[bytes],
                   f"{res['cpu_per_sample'] * 1e6:.1f} us per sample ("
                   f"{res['cpu_ingest_per_sample'] * 1e6:.1f} us for ingestion, less "
                   f"{res['health_n'] + res['fleet_n']} reads at {res['cpu_read'] * 1e3:.2f} ms"
-                  f"), of the clients {res['cpu_clients']:.1f} s", flush=True)
+                  f"), of the ingest clients {res['cpu_clients']:.1f} s, of the health "
+                  f"clients (own process) {res['cpu_health_clients']:.1f} s", flush=True)
             for e in res["errors"][:5]:
                 print(f"    error: {e}", flush=True)
     return rounds
