@@ -3,7 +3,8 @@
 Keys from the CLI and the API, a machine registered, a simulated run with a break of y Coulomb
 friction streamed, the alarm seen in health and acknowledged, the server killed with
 SIGKILL right after acknowledged batches, restarted: everything acknowledged is there,
-and the rest of the run streamed on gives the health of an uninterrupted run, to the bit.
+and the rest of the run streamed on gives the health of an uninterrupted run, to the bit;
+on the SQLite default store and on PostgreSQL (tests/_pg.py).
 """
 
 from __future__ import annotations
@@ -41,15 +42,16 @@ def _free_port() -> int:
 
 
 class Server:
-    def __init__(self, data: Path) -> None:
+    def __init__(self, data: Path, store: list[str] | None = None) -> None:
         self.data, self.port = data, _free_port()
+        self.store = ["--data", str(data)] if store is None else store
         self.url = f"http://127.0.0.1:{self.port}"
         self.proc: subprocess.Popen | None = None
 
     def start(self) -> None:
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "api", "serve", "--host", "127.0.0.1", "--port",
-             str(self.port), "--data", str(self.data)], cwd=ROOT,
+             str(self.port), *self.store], cwd=ROOT,
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         end = time.monotonic() + 60.0
         while time.monotonic() < end:
@@ -76,9 +78,19 @@ class Server:
                 self.proc.wait(10)
 
 
-@pytest.fixture
-def server(tmp_path):
-    srv = Server(tmp_path / "data")
+@pytest.fixture(params=["sqlite", "postgresql"])
+def server(request, tmp_path):
+    """A serve process on the SQLite default store, and on PostgreSQL (a throwaway
+    cluster of tests/_pg.py; skipped with the reason where none can be started)."""
+    store = None
+    if request.param == "postgresql":
+        from tests._pg import fresh_database, postgres_url
+
+        url, reason = postgres_url()
+        if url is None:
+            pytest.skip(reason)
+        store = ["--database", fresh_database(url, "e2e_sigkill")]
+    srv = Server(tmp_path / "data", store)
     yield srv
     srv.stop()
 
@@ -88,8 +100,7 @@ def test_serve_stream_alarm_ack_sigkill_restart_continue(server, tmp_path) -> No
     from plant.recording import read_recording
 
     samples = read_recording(cached_break_recording(tmp_path))
-    data = str(server.data)
-    admin = _cli("keys", "create", "--role", "admin", "--data", data).strip()
+    admin = _cli("keys", "create", "--role", "admin", *server.store).strip()
     server.start()
     ha = {"Authorization": f"Bearer {admin}"}
     c = httpx.Client(base_url=server.url, timeout=30.0)
@@ -139,4 +150,7 @@ def test_serve_stream_alarm_ack_sigkill_restart_continue(server, tmp_path) -> No
     assert json.dumps(after["alarms"]) == json.dumps(want["alarms"])
     assert after["t_last"] == samples.t[-1]
     assert after["health"]["y"]["status"] == "break"
-    assert os.path.exists(server.data / "torquewatch.db")
+    if server.store[0] == "--data":
+        assert os.path.exists(server.data / "torquewatch.db")
+    else:
+        assert not server.data.exists()  # everything is in PostgreSQL
