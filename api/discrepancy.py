@@ -92,6 +92,10 @@ SHARE_MIN: Mapping[str, float] = MappingProxyType({
     "backlash": 2.6e-4, "compliance": 1.8e-4, "delay": 7.2e-5, "stribeck": 8.7e-5,
     "unknown": 1.1e-4,
 })
+#: The transmission family: a finding of one member is ambiguous with the others unless
+#: the evidence excludes them (see _family_rivals); later members on the axis are not
+#: searched, and later findings on the axis need their own evidence (_own_evidence).
+TRANSMISSION = frozenset({"compliance", "backlash"})
 #: Paired block test below which two candidates are reported as ambiguous.
 Z_SEPARATE = 2.0
 #: Shortest held-out block [s] and largest number of blocks.
@@ -814,6 +818,9 @@ def explain(
     timing: dict[str, float] = {}
     findings: list[dict[str, object]] = []
     searched: list[dict[str, object]] = []
+    # per axis holding a transmission finding: the fits of the step that found it
+    # (against the model without it), for the own-evidence test of later findings
+    before_transmission: dict[int, dict[str, CandidateFit]] = {}
     for _step in range(MAX_FINDINGS):
         fits: list[CandidateFit] = []
         for name in wanted:
@@ -823,11 +830,14 @@ def explain(
                     continue
                 if any(f["_key"] == (name, i) for f in findings):
                     continue
+                if name in TRANSMISSION and i in before_transmission:
+                    continue  # the family is one finding; its members were compared
                 res = _search(model, cand, i, _settings(cand, model, i))
                 if res is not None:
                     fits.append(res)
                     timing[name] = timing.get(name, 0.0) + res.seconds
-        passing = [f for f in fits if _passes(f) and f.physical]
+        passing = [f for f in fits if _passes(f) and f.physical
+                   and _own_evidence(f, before_transmission)]
         if held:
             passing = [f for f in passing if _held_improves(model, f)]
         searched.append({f"{f.name}_{names[f.axis]}": {
@@ -851,6 +861,10 @@ def explain(
             z_ab = float(np.mean(e) / (sd / math.sqrt(e.size))) if sd > 0 else math.inf
             if z_ab < Z_SEPARATE:
                 rivals.append((other, z_ab))
+        if best.name in TRANSMISSION:
+            rivals += _family_rivals(best, fits, rivals)
+            before_transmission.setdefault(best.axis, {f.name: f for f in fits
+                                                       if f.axis == best.axis})
         findings.append(_finding(model, best, rivals))
     unknown = []
     for i in axes_idx:
@@ -910,6 +924,49 @@ def _passes(fit: CandidateFit) -> bool:
     """The decision rule of the module doc: held-out gain, also without its best block."""
     return (fit.gain > GAIN_MIN and fit.gain_robust > 0.5 * GAIN_MIN
             and fit.share > SHARE_MIN.get(fit.name, SHARE_FLOOR))
+
+
+def _own_evidence(fit: CandidateFit,
+                  before_transmission: Mapping[int, Mapping[str, CandidateFit]]) -> bool:
+    """After a transmission finding on the axis, a candidate must also pass without it.
+
+    A two-mass or play model fitted with a few searched constants leaves part of the
+    transmission's force in the residual (near reversals, at the resonance), and
+    friction-like candidates fit that part. A second finding on the axis is kept only
+    when it passed the decision rule against the model without the transmission term
+    too (its own gain, not the mimic of an imperfect first fit).
+    """
+    before = before_transmission.get(fit.axis)
+    if before is None:
+        return True
+    own = before.get(fit.name)
+    return own is not None and own.physical and _passes(own)
+
+
+def _family_rivals(best: CandidateFit, fits: Sequence[CandidateFit],
+                   rivals: Sequence[tuple[CandidateFit, float]],
+                   ) -> list[tuple[CandidateFit, float]]:
+    """The other transmission candidates on the axis that the evidence does not exclude.
+
+    A play is taken up right after a reversal, mostly in samples left out near rests,
+    so the backlash candidate sees only part of it, and what follows (the load caught
+    up through the spring) is a transient that the two-mass candidate fits. Another
+    member of the family is excluded only when it explains the axis on its own
+    (held-out gain above GAIN_MIN) and the paired block test puts it Z_SEPARATE below
+    the best; otherwise the finding is reported ambiguous with both names.
+    """
+    out = []
+    taken = {r.name for r, _ in rivals}
+    for name in TRANSMISSION - {best.name} - taken:
+        other = next((f for f in fits if f.name == name and f.axis == best.axis), None)
+        if other is None:
+            continue
+        e = (other.cv_sse - best.cv_sse) / (best.sse_cv_before / other.cv_sse.size)
+        sd = float(np.std(e, ddof=1))
+        z_ab = float(np.mean(e) / (sd / math.sqrt(e.size))) if sd > 0 else math.inf
+        if not (other.physical and other.gain > GAIN_MIN and z_ab >= Z_SEPARATE):
+            out.append((other, z_ab))
+    return out
 
 
 def _rms(sse: float, model: _Model, axis: int) -> float:
@@ -991,7 +1048,12 @@ def _finding(model: _Model, best: CandidateFit,
             p_r, w_r = _describe(r, model)
             alt_detail[r.name] = {"parameters": p_r, "where": w_r, "heldout_gain": r.gain,
                                   "separation_z": z_ab,
-                                  "known_mimic": frozenset((best.name, r.name)) in pairs}
+                                  "known_mimic": frozenset((best.name, r.name)) in pairs
+                                  or {best.name, r.name} <= TRANSMISSION}
+            if {best.name, r.name} <= TRANSMISSION:
+                alt_detail[r.name]["note"] = (
+                    "transmission family: not excluded by the evidence (a play is taken "
+                    "up near reversals, in samples left out near rests)")
         evidence["alternatives"] = alt_detail
     out.update({"physics": physics, "where": loc, "parameters": params, "evidence": evidence,
                 "fit": {"rms_before": _rms(best.sse_in_before, model, axis),

@@ -41,13 +41,14 @@ def _name(f: dict) -> str:
     return "|".join(f["candidates"]) if f["physics"] == "ambiguous" else f["physics"]
 
 
-def table(scales: tuple[float, ...], task: str, duration: float) -> None:
+def table(scales: tuple[float, ...], task: str, duration: float,
+          effects: tuple[str, ...] = EFFECTS, clean: bool = True) -> None:
     rows = []
     for ctl in CONTROLLERS:
         cases = [Case(controller=ctl, task=task, seed=700 + k, duration=duration)
-                 for k in range(3)]
+                 for k in range(3)] if clean else []
         cases += [Case(controller=ctl, task=task, effects=((e, a, s),), seed=800,
-                       duration=duration) for e in EFFECTS for a in ("x", "y") for s in scales]
+                       duration=duration) for e in effects for a in ("x", "y") for s in scales]
         for case, (samples, truth) in zip(cases, generate(cases), strict=True):
             doc = explain([samples]).document
             found = [(f["axis"], _name(f)) for f in doc["findings"]]
@@ -124,10 +125,15 @@ if __name__ == "__main__":
     parser.add_argument("--scales", default="1.0")
     parser.add_argument("--task", default="varying_circle")
     parser.add_argument("--duration", type=float, default=16.0)
+    parser.add_argument("--effects", default=",".join(EFFECTS),
+                        help="effects of the table (comma-separated); with a subset, "
+                             "no clean recordings")
     args = parser.parse_args()
     if args.calibrate:
         calibrate(tuple(int(x) for x in args.seeds.split(",")), args.duration)
     elif args.table:
-        table(tuple(float(x) for x in args.scales.split(",")), args.task, args.duration)
+        chosen = tuple(args.effects.split(","))
+        table(tuple(float(x) for x in args.scales.split(",")), args.task, args.duration,
+              chosen, clean=set(chosen) == set(EFFECTS))
     else:
         speed()

@@ -263,8 +263,32 @@ def test_compliance_found_with_its_resonance_and_load() -> None:
                                  duration=12.0, effects=(("compliance", "x", 1.0),))])
     doc = explain([s]).document
     first = doc["findings"][0]
-    assert (first["axis"], first["physics"]) == ("x", "compliance")
+    # named, or ambiguous within the transmission family with compliance the best fit
+    assert first["axis"] == "x"
+    assert first["physics"] == "compliance" or (
+        first["physics"] == "ambiguous" and first["best_candidate"] == "compliance"
+        and set(first["candidates"]) == {"compliance", "backlash"})
+    # no second finding on x mimicking what the two-mass fit leaves
+    assert [f["axis"] for f in doc["findings"]] == ["x"]
     tr = truth[("compliance", "x")]
     p = first["parameters"]
     assert p["resonance_frequency"] == pytest.approx(tr["resonance_frequency"], rel=0.15)
     assert p["load_mass"] == pytest.approx(tr["load_mass"], rel=0.2)
+
+
+_TRANSMISSION = {"compliance", "backlash"}
+
+
+@pytest.mark.slow
+def test_backlash_is_named_backlash_or_ambiguous_with_backlash_never_a_wrong_name() -> None:
+    """A 0.5 mm play in the y belt (PID with feed-forward): every finding on y is backlash
+    or ambiguous with backlash among transmission names only; nothing on x."""
+    (s, _), = generate([Case(controller="pid_ff", task="varying_circle", seed=19,
+                             duration=12.0, effects=(("backlash", "y", 1.0),))])
+    doc = explain([s]).document
+    assert doc["findings"], "the play was not found"
+    for f in doc["findings"]:
+        assert f["axis"] == "y"
+        names = set(f["candidates"]) if f["physics"] == "ambiguous" else {f["physics"]}
+        assert "backlash" in names and names <= _TRANSMISSION, names
+    assert doc["heldout"]["relative_error_after"] < 0.8 * doc["heldout"]["relative_error_before"]
