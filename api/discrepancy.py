@@ -41,9 +41,21 @@ axis or on two) are both found. Mimicking candidates: when a second candidate of
 another name on the same axis also passes and the paired block test of the two
 (mean over blocks of S'_B - S'_A in units of its standard error) is below
 ``Z_SEPARATE``, the evidence cannot tell them apart: the finding is reported as
-``ambiguous`` with both names and both fits. When no named candidate passes and a
-generic basis (mean residual per signed-velocity bin, per position bin by direction)
-still does, the finding is ``unknown``: where and how big, not a guessed name.
+``ambiguous`` with both names and both fits.
+
+The transmission candidates (``compliance``, ``backlash``: ``TRANSMISSION``) are one
+family: a play is taken up right after a reversal, mostly in the samples left out near
+rests, and the load caught up through the spring afterwards is a transient that the
+two-mass candidate also fits. A finding of one member is therefore ambiguous with the
+other unless the other explains the axis on its own (gain > GAIN_MIN) and the paired
+block test puts it ``Z_SEPARATE`` below; once a member is found the family is not
+searched again on that axis, and a later finding on that axis must also pass the rule
+against the model *without* the transmission term (its own evidence, not the mimic of
+what an imperfect two-mass fit leaves near reversals).
+
+When no named candidate passes and a generic basis (mean residual per signed-velocity
+bin, per position bin by direction) still does, the finding is ``unknown``: where and
+how big, not a guessed name.
 """
 
 from __future__ import annotations
