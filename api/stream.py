@@ -386,15 +386,28 @@ class MachineState:
 
     def _remember(self, t: FloatArray, theta: FloatArray, exc: FloatArray, var: FloatArray,
                   speed: FloatArray) -> None:
-        new = {"t": t, "theta": theta, "excitation": exc, "variance": var, "speed": speed}
+        """Keep what the gating reads of the windows fed to the monitor: per window its
+        time and RMS speed; per monitor bin (the monitor's channels, binned by its
+        sample_period as replay_monitor bins analyze's table: one bin per window, since
+        windows are at least 0.5 s apart) its time, value and validity."""
+        from monitor.baseline import _aggregate_run
+
+        bins = _aggregate_run(t, theta, exc, var, self.monitor.channels,
+                              monitor_settings(self.config), flush=True)
+        new = {"t": t, "speed": speed, "bin_t": bins.t, "value": bins.value,
+               "valid": bins.valid}
         if self.hist is None:
             self.hist = {k: np.array(v) for k, v in new.items()}
+            self.hist["base_bins"] = bins.t.size  # the baseline's windows come first
         else:
-            self.hist = {k: np.concatenate((self.hist[k], v)) for k, v in new.items()}
-        extra = self.hist["t"].size - self.base_n - HISTORY_WINDOWS
-        if extra > 0:  # the baseline and the latest HISTORY_WINDOWS windows after it
-            keep = np.r_[0:self.base_n, self.base_n + extra:self.hist["t"].size]
-            self.hist = {k: v[keep] for k, v in self.hist.items()}
+            self.hist.update({k: np.concatenate((self.hist[k], v)) for k, v in new.items()})
+        for keys, first in ((("t", "speed"), self.base_n),
+                            (("bin_t", "value", "valid"), self.hist["base_bins"])):
+            size = self.hist[keys[0]].shape[0]
+            extra = size - first - HISTORY_WINDOWS
+            if extra > 0:  # the baseline and the latest HISTORY_WINDOWS after it
+                keep = np.r_[0:first, first + extra:size]
+                self.hist.update({k: self.hist[k][keep] for k in keys})
 
     def _outside_range(self, t: FloatArray, speed: FloatArray) -> FloatArray:
         """Windows (after the baseline) at an RMS speed the baseline did not see:
@@ -437,28 +450,25 @@ class MachineState:
         reason; cached until the next window."""
         from types import SimpleNamespace
 
-        from monitor.baseline import _aggregate_run
-
         from .analysis import BaselineChoice, _trusted_health
 
-        n = 0 if self.hist is None else int(self.hist["t"].size)
-        key = (n, self.t_end_last)  # a new window changes t_end_last
+        key = self.t_end_last  # a new window changes it
         if self._trusted is not None and self._trusted[0] == key:
             return {a: dict(h) for a, h in self._trusted[1].items()}
         mon = self.monitor
         settings = monitor_settings(self.config)
-        if n:
-            bins = _aggregate_run(self.hist["t"], self.hist["theta"],
-                                  self.hist["excitation"], self.hist["variance"],
-                                  mon.channels, settings, flush=True)
-            t, valid, value = bins.t, bins.valid, bins.value
+        h = self.hist
+        if h is not None:
+            t, valid, value = h["bin_t"], h["valid"], h["value"]
+            base_rows = h["base_bins"]
         else:
             t, valid, value = np.zeros(0), np.zeros((0, len(mon.channels)), bool), None
+            base_rows = self.base_n
         result = SimpleNamespace(baseline=mon.baseline, t=t, valid=valid, value=value)
-        # one bin per window unless the config bins the monitor's samples
-        speed = self.hist["speed"] if n and settings.sample_period is None else None
+        # the speed of each row, where the bins are the windows (analyze's table rows)
+        speed = h["speed"] if h is not None and h["speed"].size == t.size else None
         table = SimpleNamespace(t_history=t, n_rows=int(t.size), speed=speed)
-        base = BaselineChoice(n_rows=max(1, self.base_n), reason="[baseline] duration")
+        base = BaselineChoice(n_rows=max(1, base_rows), reason="[baseline] duration")
         used = replace(self.config, monitor=settings)
         stale = self.stale_after if self.stale_after is not None else math.inf
         out = _trusted_health(health, result, mon.channels, stale, base, table, used, [])

@@ -125,7 +125,7 @@ def test_windows_outside_the_baseline_s_speeds_are_not_compared(recording,
     fast = replace(samples, q=q)
     for body in batches(fast, 1000):
         st.ingest_samples(np.array(body["t"]), body["axes"])
-    assert st.hist["t"].size == st.base_n + 30 == 20 + 30
+    assert st.hist["t"].size == st.base_n + 30 == 20 + 30 == st.hist["value"].shape[0]
     assert st.hist["t"][-1] == pytest.approx(123.0, abs=0.01) and st.hist["t"][st.base_n] > 60.0
     # the latest 30 windows (65-125 s) are all outside the range
     assert st.operating_range["outside_share"] == 1.0
