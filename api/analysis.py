@@ -837,7 +837,8 @@ def _trusted_health(health: dict, result: object, channels: Sequence[Channel],
             h["reason"] = None
         h["not_excited"] = since
         if status != "not_enough_baseline":
-            change = _baseline_steadiness(result, chans, base.n_rows, config)
+            change = _baseline_steadiness(result, chans, base.n_rows, config,
+                                          speed=table.speed)
             if change and status in ("break", "wear"):
                 # an open alarm stands; the change inside the baseline is reported with it
                 h["baseline_change"] = change
@@ -862,7 +863,8 @@ def _trusted_health(health: dict, result: object, channels: Sequence[Channel],
 
 
 def _baseline_steadiness(result: object, chans: Sequence[tuple[int, Channel]], n_base: int,
-                         config: MachineConfig) -> dict[str, dict[str, float]]:
+                         config: MachineConfig, speed: FloatArray | None = None
+                         ) -> dict[str, dict[str, float]]:
     """Channels with a persistent step inside the baseline (a fault in it).
 
     The step test, on the excited values of the baseline followed by those after it:
@@ -880,7 +882,16 @@ def _baseline_steadiness(result: object, chans: Sequence[tuple[int, Channel]], n
     exceeds BASELINE_STEP_FACTOR times the smallest change. A slow healthy variation of the
     motion (a speed swing) also splits the baseline, but c, over the rest of the
     recording, then lies between a and b. The monitor cannot see such a change: it is
-    calibrated on it."""
+    calibrated on it.
+
+    Like with like (``speed``: the RMS speed of each estimate, as the operating-range
+    gating reads it): c is the mean of the values after the baseline at the speeds seen
+    before the split (their range widened by RANGE_TOLERANCE), as the monitor compares
+    later estimates only at the speeds the baseline saw. A baseline that spans part of
+    a speed swing (a 10-s baseline on a 20-s swing) splits where the speed dependence
+    of an approximate model moves the estimates; at the speeds before the split the
+    rest of the recording is then back at a, not at b. Without such values after the
+    baseline the persistence is not tested like with like and nothing is flagged."""
     from scipy.stats import norm
 
     if result is None or result.baseline is None:
@@ -929,6 +940,17 @@ def _baseline_steadiness(result: object, chans: Sequence[tuple[int, Channel]], n
         smallest = config.monitor.min_change_for(ch, result.baseline.channel(ch.key)
                                                  .reference.mean)
         inside = float(np.mean(x[int(k[best]):n_in]))  # the baseline's part after it
+        if speed is not None:
+            v = np.asarray(speed, dtype=float)
+            seen = v[idx[:int(k[best])]]
+            seen = seen[np.isfinite(seen)]
+            if seen.size:
+                v_rest = v[rest]
+                like = ((v_rest >= seen.min() / RANGE_TOLERANCE)
+                        & (v_rest <= seen.max() * RANGE_TOLERANCE))
+                if not np.any(like):
+                    continue
+                after = float(np.mean(values[rest[like], c]))
         persistent = (abs(after - a_) > smallest and (after - a_) * delta > 0
                       and abs(after - b_) < abs(delta) / 3.0
                       and abs(inside - b_) < abs(delta) / 3.0)

@@ -52,6 +52,12 @@ def recordings(tmp_path_factory) -> dict[str, Path]:
         write_recording(Samples(t=s.t, q=s.q, f=s.f, q_ref=s.q_ref, axis_names=s.axis_names),
                         path)
         out[name] = path
+    s = res.to_samples(0)  # the break run's first 30 s: healthy, half a speed swing
+    keep = s.t < 30.0
+    path = root / "first30.csv"
+    write_recording(Samples(t=s.t[keep], q=s.q[keep], f=s.f[keep], q_ref=s.q_ref[keep],
+                            axis_names=s.axis_names), path)
+    out["first30"] = path
     return out
 
 
@@ -149,3 +155,17 @@ def test_short_stop_keeps_the_trusted_status_long_stop_is_not_excited(tmp_path) 
     assert all(42.0 <= v <= 46.0 for v in since.values())
     assert 40.0 <= h["t_trusted"] <= 45.0 and h["stale_after"] < 16.0
     assert "not excited since" in (h["reason"] or "") or h["reason"]
+
+
+@pytest.mark.slow
+def test_baseline_step_test_compares_like_speeds(recordings) -> None:
+    """The first 30 s of the break run (healthy: the break is at 31 s): the 10-s baseline
+    spans half of the speed swing, and the Coulomb estimate of y moves with the speed
+    (the fitted model is approximate). The step test compared it with all later values
+    and read that as a step inside the baseline (+0.96 N at 2.8 s, z = 6.4, twice the
+    smallest change: y not_enough_baseline); compared only at the speeds seen before
+    each split (as the monitor compares), both axes are healthy."""
+    r = analyze([recordings["first30"]], workers=1)
+    assert r.alarms == ()
+    assert r.status == {"x": "healthy", "y": "healthy"}
+    assert all("baseline_change" not in h for h in r.health.values())
