@@ -662,7 +662,8 @@ def _monitor(table: EstimateTable, runs: Sequence[RunEstimates], offsets: FloatA
     bad = ~np.isfinite(std)
     outside, ranges = _outside_operating_range(table, axes, baseline_n)
     excitation = np.where(bad | outside, 0.0, table.excitation)
-    variance = np.where(bad, 0.0, std * std)
+    variance = _information_floor(np.where(bad, 0.0, std * std), table.excitation, bad,
+                                  baseline_n, config.monitor.excitation_threshold)
     base_end_t = float(table.t_history[baseline_n - 1])
     info: dict[str, object] = {
         "n_estimates": baseline_n,
@@ -722,6 +723,41 @@ def _monitor(table: EstimateTable, runs: Sequence[RunEstimates], offsets: FloatA
                       "unit": _channel_unit(p, a, unit_of)}
         trends[a] = out
     return health, alarms, trends, info, result, notes
+
+
+def _information_floor(variance: FloatArray, excitation: FloatArray, bad: FloatArray,
+                       baseline_n: int, threshold: float) -> FloatArray:
+    """Estimate variances no smaller than the information of their window allows.
+
+    A window's excitation e of a parameter is its information per sample relative to
+    the reference motion, so that an estimate from it has a variance of at least
+    v_ref / e, v_ref that of a window of the reference motion (same length and noise).
+    v_ref is the least variance x min(e, 1) among the baseline's excited estimates of
+    that parameter (a lower bound: no estimate is floored that claims no more
+    information per unit of excitation than the baseline's best one). The least-squares
+    covariance of a weakly excited window can claim
+    much less (its few informative samples happen to fit well): on a healthy 120-s
+    varying-speed circle, an estimate of viscous y at e = 0.07 claimed std 1.5 N s/m,
+    as at full excitation, 60 % above the baseline, and weighted at full weight in the
+    monitor, it raised a wear alarm that later cleared. Floored, it weighs as the
+    information it has.
+
+    Examples
+    --------
+    >>> v = np.array([[1.0], [1.1], [0.9], [1.0]])
+    >>> e = np.array([[1.0], [1.0], [1.0], [0.1]])
+    >>> _information_floor(v, e, np.zeros_like(v, dtype=bool), 3, 0.05)[:, 0].tolist()
+    [1.0, 1.1, 0.9, 9.0]
+    """
+    n = min(int(baseline_n), variance.shape[0])
+    e = np.clip(np.nan_to_num(excitation, nan=0.0), 0.0, 1.0)
+    ok = ~bad[:n] & (e[:n] >= threshold) & np.isfinite(variance[:n]) & (variance[:n] > 0)
+    scaled = np.where(ok, variance[:n] * e[:n], np.nan)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a column without excited rows
+        v_ref = np.nanmin(scaled, axis=0) if n else np.full(variance.shape[1], np.nan)
+    floor = np.where(np.isfinite(v_ref) & (e > 0), v_ref / np.maximum(e, 1e-12), 0.0)
+    return np.where(bad, variance, np.maximum(variance, floor))
 
 
 #: A trusted estimate is stale after at least this many windows without one.

@@ -169,3 +169,42 @@ def test_baseline_step_test_compares_like_speeds(recordings) -> None:
     assert r.alarms == ()
     assert r.status == {"x": "healthy", "y": "healthy"}
     assert all("baseline_change" not in h for h in r.health.values())
+
+
+def test_information_floor_raises_only_variances_below_their_information() -> None:
+    """A weakly excited window may not claim more information than its excitation gives:
+    variance >= v_ref / e, v_ref the baseline's least variance x excitation."""
+    from api.analysis import _information_floor
+
+    var = np.array([[2.0, 1.0], [1.5, 1.0], [1.8, 1.0], [2.3, 1.0], [40.0, 1.0]])
+    exc = np.array([[1.0, 0.5], [1.0, 0.5], [0.9, 0.5], [0.07, 0.5], [0.02, 0.5]])
+    bad = np.zeros(var.shape, dtype=bool)
+    bad[4, 1] = True
+    out = _information_floor(var, exc, bad, 3, 0.05)
+    # v_ref: min(2.0, 1.5, 1.62) = 1.5; 0.5 for the second column
+    np.testing.assert_allclose(out[:, 0], [2.0, 1.5, 1.8, 1.5 / 0.07, 75.0])
+    np.testing.assert_allclose(out[:, 1], [1.0, 1.0, 1.0, 1.0, 1.0])  # none below 0.5 / 0.5
+
+
+@pytest.mark.slow
+def test_long_varying_circle_healthy_has_no_alarm(tmp_path) -> None:
+    """Healthy 120-s varying-speed circle, PID, seed 17 (h1's bench case): at the low-speed
+    end of the 4th swing (t = 94.7 s) a window with viscous-y excitation 0.074 claimed
+    std 1.51 N s/m, as at full excitation, for an estimate 60 % above the baseline;
+    weighted at full weight it raised a viscous-y wear alarm (onset 91.3 s, cleared at
+    108 s). With its variance floored by its information (std >= 4 N s/m there): no
+    alarm, both axes healthy."""
+    from api.scenario import ControllerConfig, Scenario, run_scenario
+    from plant.model import xy_table
+    from plant.trajectories import VaryingCircle
+
+    plant = xy_table(force_noise_x=0.5, force_noise_y=0.5, encoder_resolution_x=1e-6,
+                     encoder_resolution_y=1e-6)
+    sc = Scenario(plant=plant, trajectory=VaryingCircle(),
+                  controller=ControllerConfig(kind="pid"), duration=120.0, seed=17)
+    s = run_scenario(sc, faults_per_run=((),)).to_samples(0)
+    path = tmp_path / "vc120.parquet"
+    write_recording(Samples(t=s.t, q=s.q, f=s.f, axis_names=s.axis_names), path)
+    r = analyze([path], workers=1)
+    assert r.alarms == ()
+    assert r.status == {"x": "healthy", "y": "healthy"}
