@@ -95,6 +95,7 @@ def create_app(
     recover_jobs: bool = False,
     sqlite_synchronous: str = "full",
     ingest_concurrency: int = 1,
+    overlap_commit: bool = False,
     key_ttl: float = 0.0,
 ) -> FastAPI:
     """The service's application.
@@ -124,6 +125,12 @@ def create_app(
         bench/bench_service.py (2 workers, loaded machine), health p50 / p99 6.4 / 85
         and 19.8 / 136 ms against 137.7 / 266 and 24.6 / 307 ms with 2, at the same
         ingestion rate (64 000 and 48 000 against 57 000 and 43 000 samples/s).
+    overlap_commit : bool
+        Give the computation slot back before a batch's commit, so that the commit's
+        wait for the disk overlaps the next computation. Measured (bench_service,
+        PostgreSQL with fsync=on, 2 workers, load average 6-9): 52 000 -> 102 000
+        samples/s, machine health p50 / p99 16 / 75 -> 75 / 186 ms; off by default
+        (the health read is the query a person waits for).
 
     Examples
     --------
@@ -142,7 +149,8 @@ def create_app(
     if recover_jobs:
         requeue_running(store)
     runner = JobRunner(store) if run_jobs else None
-    res = Resources(store=store, service=StreamService(store, concurrency=ingest_concurrency),
+    res = Resources(store=store, service=StreamService(store, concurrency=ingest_concurrency,
+                                                overlap_commit=overlap_commit),
                     data_dir=folder, jobs=runner, key_ttl=key_ttl)
 
     @asynccontextmanager
@@ -211,7 +219,8 @@ SWITCH_INTERVAL = 0.001
 def app_from_env() -> FastAPI:
     """The app of one uvicorn worker process: TORQUEWATCH_DATA, TORQUEWATCH_DATABASE,
     TORQUEWATCH_MAX_BODY, TORQUEWATCH_SQLITE_SYNC (set by ``torquewatch serve``),
-    TORQUEWATCH_INGEST_CONCURRENCY (default 1), TORQUEWATCH_KEY_TTL (default
+    TORQUEWATCH_INGEST_CONCURRENCY (default 1), TORQUEWATCH_OVERLAP_COMMIT (1: the
+    next computation overlaps a batch's commit; default 0), TORQUEWATCH_KEY_TTL (default
     :data:`KEY_TTL`); sets
     the process's GIL switch interval to :data:`SWITCH_INTERVAL`."""
     import sys
@@ -223,6 +232,7 @@ def app_from_env() -> FastAPI:
         max_body_bytes=int(os.environ.get("TORQUEWATCH_MAX_BODY", MAX_BODY_BYTES)),
         sqlite_synchronous=os.environ.get("TORQUEWATCH_SQLITE_SYNC", "full"),
         ingest_concurrency=int(os.environ.get("TORQUEWATCH_INGEST_CONCURRENCY", "1")),
+        overlap_commit=os.environ.get("TORQUEWATCH_OVERLAP_COMMIT", "0") == "1",
         key_ttl=float(os.environ.get("TORQUEWATCH_KEY_TTL", KEY_TTL)),
     )
 

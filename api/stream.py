@@ -710,14 +710,21 @@ class StreamService:
     of the version it wrote, so a steady stream is not reloaded on every batch.
     """
 
-    def __init__(self, store: Store, *, concurrency: int = 1) -> None:
+    def __init__(self, store: Store, *, concurrency: int = 1,
+                 overlap_commit: bool = False) -> None:
         self.store = store
+        # overlap_commit: give the computation slot back before the commit, so that its
+        # wait for the disk (fsync) overlaps the next batch's computation: measured
+        # (bench_service, PostgreSQL with fsync, 2 workers) 52 000 -> 102 000 samples/s,
+        # but machine health p99 75 -> 186 ms (reads then wait behind computations)
+        self.overlap_commit = overlap_commit
         # Computations at once in this process: they hold the GIL, so more threads only
         # make every request (health reads too) wait longer for it.
         self._slots = threading.BoundedSemaphore(concurrency)
         self._cache: dict[str, tuple[int, MachineState, dict[str, str]]] = {}
         self._lock = threading.Lock()
         self._machine_locks: dict[str, threading.Lock] = {}
+        self._held = threading.local()  # does this thread hold a computation slot
 
     def _mlock(self, machine: str) -> threading.Lock:
         with self._lock:
@@ -761,6 +768,8 @@ class StreamService:
             values["health"] = _health_text(state.health(cleared, machine))
         if monitor_changed:
             values["monitor_state"] = state.dump_monitor()
+        if self.overlap_commit:
+            self._release_slot()  # the computation is done: the commit waits for the disk
         with self.store.write() as conn:
             res = conn.execute(machines.update().where(
                 machines.c.id == machine, machines.c.version == version).values(**values))
@@ -784,25 +793,46 @@ class StreamService:
         A refusal computed on a cached state is only given once the version is
         confirmed current (a stale state must not refuse a good batch).
         """
-        with self._mlock(machine), self._slots:
-            for _ in range(_RETRIES):
-                cached = self._cache.pop(machine, None)
-                if cached is None:
-                    version, state, cleared = self._load(machine)
-                else:
-                    version, state, cleared = cached
-                try:
-                    return fn(version, state, {**cleared})
-                except _Retry:
-                    continue
-                except BatchError:
-                    if cached is not None and self._version(machine) != version:
-                        continue
-                    # a refused batch leaves the state as it was: keep it
-                    self._cache[machine] = (version, state, cleared)
-                    raise
+        with self._mlock(machine):
+            try:
+                for _ in range(_RETRIES):
+                    self._acquire_slot()
+                    out = self._attempt(machine, fn)
+                    if out is not _Retry:
+                        return out
+            finally:
+                self._release_slot()
         msg = f"machine {machine!r}: too many concurrent writers, try again"
         raise Conflict(msg)
+
+    def _acquire_slot(self) -> None:
+        if not getattr(self._held, "slot", False):
+            self._slots.acquire()
+            self._held.slot = True
+
+    def _release_slot(self) -> None:
+        """Give the computation slot back (with overlap_commit also before a commit)."""
+        if getattr(self._held, "slot", False):
+            self._held.slot = False
+            self._slots.release()
+
+    def _attempt(self, machine: str, fn) -> object:  # noqa: ANN001
+        """One try of :meth:`_run`: the result, or _Retry (the class) on a conflict."""
+        cached = self._cache.pop(machine, None)
+        if cached is None:
+            version, state, cleared = self._load(machine)
+        else:
+            version, state, cleared = cached
+        try:
+            return fn(version, state, {**cleared})
+        except _Retry:
+            return _Retry
+        except BatchError:
+            if cached is not None and self._version(machine) != version:
+                return _Retry
+            # a refused batch leaves the state as it was: keep it
+            self._cache[machine] = (version, state, cleared)
+            raise
 
     def ingest_samples(self, machine: str, t: FloatArray,
                        axes: Mapping[str, Mapping[str, object]]) -> dict[str, object]:

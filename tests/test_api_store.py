@@ -90,13 +90,16 @@ def test_batches_and_health_on_the_store(url) -> None:
 
 
 @pytest.mark.slow
-def test_one_machine_is_serialized_and_machines_run_in_parallel(url) -> None:
-    """Two services on one store stand for two worker processes (separate caches)."""
+@pytest.mark.parametrize("overlap", [False, True], ids=["commit-in-slot", "overlap-commit"])
+def test_one_machine_is_serialized_and_machines_run_in_parallel(url, overlap) -> None:
+    """Two services on one store stand for two worker processes (separate caches); with
+    overlap_commit a thread's commit overlaps another thread's computation."""
     store = Store.open(url)
     names = ["m0", "m1"]
     for m in names:
         _register(store, m)
-    services = [StreamService(store), StreamService(store)]
+    services = [StreamService(store, overlap_commit=overlap),
+                StreamService(store, overlap_commit=overlap)]
     errors: list[BaseException] = []
 
     def feed(machine: str, k: int) -> None:
