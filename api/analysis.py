@@ -773,6 +773,8 @@ BASELINE_TEST_LEVEL = 0.001
 #: records whose model fits only approximately shift their estimates with the operating
 #: point (EMPS: viscous +1.8 smallest changes between its two trajectories).
 BASELINE_STEP_FACTOR = 2.0
+#: std of a median over that of a mean of normal values, sqrt(pi / 2), for large samples.
+MEDIAN_EFFICIENCY = math.sqrt(math.pi / 2.0)
 
 
 def _stale_after(table: EstimateTable, channels: Sequence[Channel], baseline_n: int,
@@ -905,13 +907,14 @@ def _baseline_steadiness(result: object, chans: Sequence[tuple[int, Channel]], n
 
     The step test, on the excited values of the baseline followed by those after it:
     for every split k inside the baseline (at least 4 values before it, at least two
-    baseline values after it), d_k = mean(x[k:]) - mean(x[:k]) and z_k = d_k / (s sqrt(kappa (1/k +
+    baseline values after it), d_k = median(x[k:]) - median(x[:k]) (medians: one weakly
+    excited estimate must not make a step) and z_k = d_k / (sqrt(pi/2) s sqrt(kappa (1/k +
     1/(n - k)))), s the scatter about the two segment medians (MAD, robust to the step
     and outliers) and kappa = (1 + rho) / (1 - rho) for its lag-1 autocorrelation rho
     (the baseline's own long-run std cannot serve: the step inflates it). The largest
     |z_k| is significant at BASELINE_TEST_LEVEL with a Bonferroni correction over the
     splits. A fault leaves everything after the baseline on the new level: with a, b
-    the means before and after the split and c the mean after the baseline, flagged
+    the medians before and after the split and c the median after the baseline, flagged
     when |b - a| and |c - a| exceed the smallest change worth detecting, with the same
     sign, c and the baseline's own values after the split both lie within a third of
     |b - a| of b (the step happened inside the baseline, not after it), and |b - a|
@@ -949,13 +952,14 @@ def _baseline_steadiness(result: object, chans: Sequence[tuple[int, Channel]], n
         idx = np.concatenate((ok, rest))
         x = values[idx, c]
         n = x.size
-        after = float(np.mean(values[rest, c]))
-        cs = np.cumsum(x)
+        after = float(np.median(values[rest, c]))
         k = np.arange(edge, n_in - 1)
         if k.size == 0:
             continue
-        mean_a = cs[k - 1] / k
-        mean_b = (cs[-1] - cs[k - 1]) / (n - k)
+        # medians: one weakly excited estimate (a window at the excitation threshold)
+        # must not make a step; the scale below is robust too
+        mean_a = np.array([np.median(x[:kk]) for kk in k])
+        mean_b = np.array([np.median(x[kk:]) for kk in k])
         best, best_z = None, 0.0
         for j, kk in enumerate(k):
             resid = np.concatenate((x[:kk] - np.median(x[:kk]), x[kk:] - np.median(x[kk:])))
@@ -964,7 +968,8 @@ def _baseline_steadiness(result: object, chans: Sequence[tuple[int, Channel]], n
                 continue
             rho = float(np.clip(np.corrcoef(resid[:-1], resid[1:])[0, 1], 0.0, 0.9)) if (
                 np.std(resid) > 0) else 0.0
-            sd = scale * math.sqrt((1.0 + rho) / (1.0 - rho) * (1.0 / kk + 1.0 / (n - kk)))
+            sd = MEDIAN_EFFICIENCY * scale * math.sqrt((1.0 + rho) / (1.0 - rho)
+                                                       * (1.0 / kk + 1.0 / (n - kk)))
             z = (mean_b[j] - mean_a[j]) / sd
             if abs(z) > abs(best_z):
                 best, best_z = j, z
@@ -975,7 +980,7 @@ def _baseline_steadiness(result: object, chans: Sequence[tuple[int, Channel]], n
         delta = b_ - a_
         smallest = config.monitor.min_change_for(ch, result.baseline.channel(ch.key)
                                                  .reference.mean)
-        inside = float(np.mean(x[int(k[best]):n_in]))  # the baseline's part after it
+        inside = float(np.median(x[int(k[best]):n_in]))  # the baseline's part after it
         if speed is not None:
             v = np.asarray(speed, dtype=float)
             seen = v[idx[:int(k[best])]]
@@ -986,7 +991,7 @@ def _baseline_steadiness(result: object, chans: Sequence[tuple[int, Channel]], n
                         & (v_rest <= seen.max() * RANGE_TOLERANCE))
                 if not np.any(like):
                     continue
-                after = float(np.mean(values[rest[like], c]))
+                after = float(np.median(values[rest[like], c]))
         persistent = (abs(after - a_) > smallest and (after - a_) * delta > 0
                       and abs(after - b_) < abs(delta) / 3.0
                       and abs(inside - b_) < abs(delta) / 3.0)

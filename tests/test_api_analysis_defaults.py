@@ -208,3 +208,26 @@ def test_long_varying_circle_healthy_has_no_alarm(tmp_path) -> None:
     r = analyze([path], workers=1)
     assert r.alarms == ()
     assert r.status == {"x": "healthy", "y": "healthy"}
+
+
+@pytest.mark.slow
+def test_step_test_not_made_by_one_weak_estimate(tmp_path) -> None:
+    """Healthy 30-s varying circle, PID, seed 13 (bench_analyze --shortest): the first
+    excited Coulomb-y estimate (t = 1.9 s, excitation 0.05, at the threshold) is 1.4 N,
+    the others about 4.4 N. With means, that one value made a "step" of +0.97 N at 3.6 s
+    (z = 6.5, persistent at the same speeds): y not_enough_baseline. With medians (and the
+    median's sqrt(pi/2) std), both axes are healthy."""
+    from api.scenario import ControllerConfig, Scenario, run_scenario
+    from plant.model import xy_table
+    from plant.trajectories import VaryingCircle
+
+    plant = xy_table(force_noise_x=0.5, force_noise_y=0.5, encoder_resolution_x=1e-6,
+                     encoder_resolution_y=1e-6)
+    sc = Scenario(plant=plant, trajectory=VaryingCircle(),
+                  controller=ControllerConfig(kind="pid"), duration=30.0, seed=13)
+    s = run_scenario(sc, faults_per_run=((),)).to_samples(0)
+    path = tmp_path / "vc30.parquet"
+    write_recording(Samples(t=s.t, q=s.q, f=s.f, axis_names=s.axis_names), path)
+    r = analyze([path], workers=1)
+    assert r.alarms == ()
+    assert r.status == {"x": "healthy", "y": "healthy"}
