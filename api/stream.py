@@ -74,7 +74,7 @@ from .model_check import check_model
 from .store import Store, alarms, estimates, machines
 
 #: Layout of the pickled identification state (bump when IdentificationStream changes).
-STREAM_STATE_VERSION = 1
+STREAM_STATE_VERSION = 2
 _RETRIES = 50
 #: Windows after the baseline kept for analyze's gating (the baseline's step test reads
 #: the level after the baseline on them; the operating range's share): the state is
@@ -167,6 +167,7 @@ class MachineState:
     base_n: int = 0
     operating_range: dict | None = None
     stale_after: float | None = None
+    base_info: tuple | None = None
     _trusted: tuple | None = field(default=None, repr=False, compare=False)
 
     # -- persistence --------------------------------------------------------------------
@@ -183,7 +184,8 @@ class MachineState:
                                        self.q_prev),
                              "hist": self.hist, "base_n": self.base_n,
                              "operating_range": self.operating_range,
-                             "stale_after": self.stale_after},
+                             "stale_after": self.stale_after,
+                             "base_info": self.base_info},
                             protocol=pickle.HIGHEST_PROTOCOL)
 
     def dump_monitor(self) -> str | None:
@@ -208,6 +210,7 @@ class MachineState:
             st.speed_j0, st.speed_sum, st.speed_n, st.q_prev = d["speed"]
             st.hist, st.base_n = d["hist"], d["base_n"]
             st.operating_range, st.stale_after = d["operating_range"], d["stale_after"]
+            st.base_info = d["base_info"]
         if monitor_state is not None:
             st.monitor = Monitor.from_json(monitor_state)
         return st
@@ -309,11 +312,13 @@ class MachineState:
         self.t_end_last = float(w.t_end[-1])
         speed = self._window_speed(w.t_start)
         if self.monitor is not None:
+            var = self._floor(var, exc, bad)
             exc = np.where(self._outside_range(t_mid, speed)[:, None], 0.0, exc)
             self._remember(t_mid, w.theta, exc, var, speed)
             changed = self._monitor_rows(t_mid, w.theta, exc, var)
         else:
-            changed = self._calibrate((w.t_start, w.t_end, t_mid, w.theta, exc, var, speed))
+            changed = self._calibrate((w.t_start, w.t_end, t_mid, w.theta, exc, var, speed,
+                                       bad))
         data = np.column_stack([w.t_start, w.t_end, w.relative_error, w.theta, std,
                                 w.excitation]).astype("<f8")
         rows = [{"t": float(t_mid[i]), "data": data[i].tobytes()} for i in range(t_mid.size)]
@@ -323,8 +328,8 @@ class MachineState:
         """Keep the windows until the baseline stretch is complete, then start the
         monitor on all of them (module doc); returns the alarms changed."""
         self.pending.append(part)
-        t_start, t_end, t_mid, theta, exc, var, speed = (np.concatenate(x) for x in
-                                                         zip(*self.pending, strict=True))
+        t_start, t_end, t_mid, theta, exc, var, speed, bad = (
+            np.concatenate(x) for x in zip(*self.pending, strict=True))
         if self.base_t0 is None:
             self.base_t0 = float(t_start[0])
         d = baseline_duration(self.config)
@@ -335,6 +340,8 @@ class MachineState:
         settings = replace(monitor_settings(self.config),
                            baseline_duration=span if span > 0 else 1e-9)
         self.base_n = n
+        self.base_info = (var[:n].copy(), exc[:n].copy(), bad[:n].copy())
+        var = self._floor(var, exc, bad, from_start=True)
         self.stale_after = self._derived_stale_after(t_mid, exc, var, settings)
         if settings.stale_after is None:
             settings = replace(settings, stale_after=self.stale_after)
@@ -383,6 +390,24 @@ class MachineState:
         self.speed_sum, self.speed_n = self.speed_sum[drop:], self.speed_n[drop:]
         self.speed_j0 += drop
         return speed
+
+    def _floor(self, var: FloatArray, exc: FloatArray, bad: FloatArray, *,
+               from_start: bool = False) -> FloatArray:
+        """analyze's floor of the variances by their window's information
+        (api.analysis._information_floor: v >= v_ref / excitation, v_ref from the
+        baseline's excited estimates), for windows after the baseline's (`from_start`:
+        the rows begin with the baseline's own windows)."""
+        from .analysis import _information_floor
+
+        bv, be, bb = self.base_info
+        nb = bv.shape[0]
+        if from_start:
+            allv, alle, allb, cut = var, exc, bad, 0
+        else:
+            allv, alle, allb = np.vstack((bv, var)), np.vstack((be, exc)), np.vstack((bb, bad))
+            cut = nb
+        thr = monitor_settings(self.config).excitation_threshold
+        return _information_floor(allv, alle, allb, nb, thr)[cut:]
 
     def _remember(self, t: FloatArray, theta: FloatArray, exc: FloatArray, var: FloatArray,
                   speed: FloatArray) -> None:

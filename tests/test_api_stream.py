@@ -275,3 +275,20 @@ def test_values_out_of_range_are_refused_with_their_index() -> None:
     with pytest.raises(BatchError) as err:
         st.ingest_samples(np.array([0.0, 0.001]), {"x": {"q": [0.0, 1e300], "f": [0.0, 0.0]}})
     assert err.value.loc == ("body", "axes", "x", "q", 1)
+
+
+def test_variances_after_the_baseline_are_floored_by_their_information_as_analyze() -> None:
+    """api.analysis._information_floor on the stream's windows: v >= v_ref / excitation,
+    v_ref the baseline's least variance x excitation (here 0.9 x 1.0)."""
+    st = MachineState(config=MachineConfig())
+    base_var = np.array([[1.0], [1.1], [0.9]])
+    base_exc = np.ones((3, 1))
+    st.base_info = (base_var, base_exc, np.zeros((3, 1), dtype=bool))
+    later_var = np.array([[1.0], [1.0], [0.5]])
+    later_exc = np.array([[1.0], [0.1], [0.0]])  # full, weak, none (not excited)
+    got = st._floor(later_var, later_exc, np.zeros((3, 1), dtype=bool))
+    np.testing.assert_allclose(got[:, 0], [1.0, 9.0, 0.5])
+    # on the calibration's rows (baseline first) the baseline's own are unchanged
+    both = st._floor(np.vstack((base_var, later_var)), np.vstack((base_exc, later_exc)),
+                     np.zeros((6, 1), dtype=bool), from_start=True)
+    np.testing.assert_allclose(both[:, 0], [1.0, 1.1, 0.9, 1.0, 9.0, 0.5])
