@@ -86,7 +86,7 @@
    Health (INTERFACES.md): ``break`` / ``wear``; ``not_enough_baseline``
    (``baseline_needed``, ``recording_needed`` [s], ``reason``), also when the
    baseline's own step test finds a persistent change inside it (a fault in the
-   baseline, :func:`_baseline_steadiness`); ``not_excited`` (``not_excited`` =
+   baseline, :func:`baseline_steadiness`); ``not_excited`` (``not_excited`` =
    {parameter: since}) when the latest trusted estimate is older than
    ``stale_after``; ``model_mismatch`` where the model check (:mod:`api.model_check`,
    on the baseline's batch fits) fails, and ``not_modelled`` for serial arms read
@@ -283,14 +283,14 @@ def analyze(
     base_choice = _baseline_rows(table, runs, config, channels, choice)
     baseline_n = base_choice.n_rows
     table = replace(table, baseline=np.arange(table.n_rows) < baseline_n)
-    stale_after = _stale_after(table, channels, baseline_n, window, config)
+    stale_after = stale_after_from(table, channels, baseline_n, window, config)
     used = replace(config, window=window)
     if "stale_after" in {f.name for f in fields(MonitorSettings)} and (
             config.monitor.stale_after is None):
         used = replace(used, monitor=replace(config.monitor, stale_after=stale_after))
     health, alarms, trends, base_info, result, notes = _monitor(table, runs, offsets, used,
                                                                baseline_n, base_choice)
-    health = _trusted_health(health, result, channels, stale_after, base_choice, table,
+    health = trusted_health(health, result, channels, stale_after, base_choice, table,
                              used, notes)
     health, alarms = _gate_on_model(health, alarms, choice.baseline_fits, sources[0].kind,
                                     used)
@@ -660,9 +660,9 @@ def _monitor(table: EstimateTable, runs: Sequence[RunEstimates], offsets: FloatA
     std = table.std
     # a parameter without information in a window (infinite std) counts as not excited
     bad = ~np.isfinite(std)
-    outside, ranges = _outside_operating_range(table, axes, baseline_n)
+    outside, ranges = outside_operating_range(table, axes, baseline_n)
     excitation = np.where(bad | outside, 0.0, table.excitation)
-    variance = _information_floor(np.where(bad, 0.0, std * std), table.excitation, bad,
+    variance = information_floor(np.where(bad, 0.0, std * std), table.excitation, bad,
                                   baseline_n, config.monitor.excitation_threshold)
     base_end_t = float(table.t_history[baseline_n - 1])
     info: dict[str, object] = {
@@ -725,7 +725,7 @@ def _monitor(table: EstimateTable, runs: Sequence[RunEstimates], offsets: FloatA
     return health, alarms, trends, info, result, notes
 
 
-def _information_floor(variance: FloatArray, excitation: FloatArray, bad: FloatArray,
+def information_floor(variance: FloatArray, excitation: FloatArray, bad: FloatArray,
                        baseline_n: int, threshold: float) -> FloatArray:
     """Estimate variances no smaller than the information of their window allows.
 
@@ -746,7 +746,7 @@ def _information_floor(variance: FloatArray, excitation: FloatArray, bad: FloatA
     --------
     >>> v = np.array([[1.0], [1.1], [0.9], [1.0]])
     >>> e = np.array([[1.0], [1.0], [1.0], [0.1]])
-    >>> _information_floor(v, e, np.zeros_like(v, dtype=bool), 3, 0.05)[:, 0].tolist()
+    >>> information_floor(v, e, np.zeros_like(v, dtype=bool), 3, 0.05)[:, 0].tolist()
     [1.0, 1.1, 0.9, 9.0]
     """
     n = min(int(baseline_n), variance.shape[0])
@@ -777,7 +777,7 @@ BASELINE_STEP_FACTOR = 2.0
 MEDIAN_EFFICIENCY = math.sqrt(math.pi / 2.0)
 
 
-def _stale_after(table: EstimateTable, channels: Sequence[Channel], baseline_n: int,
+def stale_after_from(table: EstimateTable, channels: Sequence[Channel], baseline_n: int,
                  window: float, config: MachineConfig) -> float:
     """How old the latest trusted estimate may be before it is stale [s]: a quarter of
     the baseline stretch (the healthy reference's own time scale), at least twice the
@@ -798,7 +798,7 @@ def _stale_after(table: EstimateTable, channels: Sequence[Channel], baseline_n: 
     return float(max(least, 2.0 * longest, STALE_BASELINE_SHARE * span))
 
 
-def _trusted_health(health: dict, result: object, channels: Sequence[Channel],
+def trusted_health(health: dict, result: object, channels: Sequence[Channel],
                     stale_after: float, base: BaselineChoice, table: EstimateTable,
                     config: MachineConfig, notes: list[str]) -> dict:
     """Axis health that means what it says (INTERFACES.md): not_enough_baseline with the
@@ -875,7 +875,7 @@ def _trusted_health(health: dict, result: object, channels: Sequence[Channel],
             h["reason"] = None
         h["not_excited"] = since
         if status != "not_enough_baseline":
-            change = _baseline_steadiness(result, chans, base.n_rows, config,
+            change = baseline_steadiness(result, chans, base.n_rows, config,
                                           speed=table.speed)
             if change and status in ("break", "wear"):
                 # an open alarm stands; the change inside the baseline is reported with it
@@ -900,7 +900,7 @@ def _trusted_health(health: dict, result: object, channels: Sequence[Channel],
     return out
 
 
-def _baseline_steadiness(result: object, chans: Sequence[tuple[int, Channel]], n_base: int,
+def baseline_steadiness(result: object, chans: Sequence[tuple[int, Channel]], n_base: int,
                          config: MachineConfig, speed: FloatArray | None = None
                          ) -> dict[str, dict[str, float]]:
     """Channels with a persistent step inside the baseline (a fault in it).
@@ -1046,7 +1046,7 @@ def _gate_on_model(health: dict, alarms: list, runs: Sequence[RunEstimates], kin
 RANGE_TOLERANCE = 1.1
 
 
-def _outside_operating_range(table: EstimateTable, axes: Sequence[str],
+def outside_operating_range(table: EstimateTable, axes: Sequence[str],
                              baseline_n: int) -> tuple[FloatArray, dict[str, object]]:
     """Estimates after the baseline whose RMS speed lies outside the baseline's range
     (widened by RANGE_TOLERANCE): the (n_rows, n_params) mask of their parameters, and
@@ -1125,5 +1125,11 @@ def _alarm_in_own_time(d: dict[str, object], table: EstimateTable,
 
 __all__ = [
     "RUN_GAP_WINDOWS",
+    "BaselineChoice",
     "analyze",
+    "baseline_steadiness",
+    "information_floor",
+    "outside_operating_range",
+    "stale_after_from",
+    "trusted_health",
 ]

@@ -33,10 +33,10 @@ stored). Every axis dict carries ``model_check`` once it is known.
 analyze's gating (:mod:`api.analysis`, its functions on the stream's windows), so that
 the stream answers as analyze on the same recording: windows after the baseline whose
 RMS speed (api.runs' rule, per raw window of the samples) is outside the baseline's
-range widened by 10 % count as not excited (``_outside_operating_range``; the range is
+range widened by 10 % count as not excited (``outside_operating_range``; the range is
 ``MachineState.operating_range``); ``stale_after``, unless configured, is analyze's
-(``_stale_after``, from the baseline's windows); the monitor's health is read as analyze
-reads it (``_trusted_health``): the baseline's own step test turns an axis whose
+(``stale_after_from``, from the baseline's windows); the monitor's health is read as analyze
+reads it (``trusted_health``): the baseline's own step test turns an axis whose
 baseline holds a persistent change (a fault inside the baseline, which the monitor,
 calibrated on it, cannot see) into ``not_enough_baseline`` with ``baseline_change``;
 stale estimates into ``not_excited``. The windows fed to the monitor are kept for it
@@ -394,10 +394,10 @@ class MachineState:
     def _floor(self, var: FloatArray, exc: FloatArray, bad: FloatArray, *,
                from_start: bool = False) -> FloatArray:
         """analyze's floor of the variances by their window's information
-        (api.analysis._information_floor: v >= v_ref / excitation, v_ref from the
+        (api.analysis.information_floor: v >= v_ref / excitation, v_ref from the
         baseline's excited estimates), for windows after the baseline's (`from_start`:
         the rows begin with the baseline's own windows)."""
-        from .analysis import _information_floor
+        from .analysis import information_floor
 
         bv, be, bb = self.base_info
         nb = bv.shape[0]
@@ -407,7 +407,7 @@ class MachineState:
             allv, alle, allb = np.vstack((bv, var)), np.vstack((be, exc)), np.vstack((bb, bad))
             cut = nb
         thr = monitor_settings(self.config).excitation_threshold
-        return _information_floor(allv, alle, allb, nb, thr)[cut:]
+        return information_floor(allv, alle, allb, nb, thr)[cut:]
 
     def _remember(self, t: FloatArray, theta: FloatArray, exc: FloatArray, var: FloatArray,
                   speed: FloatArray) -> None:
@@ -439,7 +439,7 @@ class MachineState:
         api.analysis' operating-range check; they count as not excited."""
         from types import SimpleNamespace
 
-        from .analysis import _outside_operating_range
+        from .analysis import outside_operating_range
 
         base = self.hist["speed"][:self.base_n]
         old = self.hist["speed"][self.base_n:]
@@ -447,35 +447,35 @@ class MachineState:
         t_all = np.concatenate((self.hist["t"], t))
         table = SimpleNamespace(speed=all_speed, theta=np.zeros((all_speed.size, 1)),
                                 n_rows=all_speed.size, t_history=t_all)
-        mask, ranges = _outside_operating_range(table, self.axes, self.base_n)
+        mask, ranges = outside_operating_range(table, self.axes, self.base_n)
         if ranges:
             self.operating_range = ranges
         return mask[all_speed.size - speed.size:, 0]
 
     def _derived_stale_after(self, t: FloatArray, exc: FloatArray, var: FloatArray,
                              settings) -> float:  # noqa: ANN001
-        """analyze's stale_after from the baseline's windows (api.analysis._stale_after)."""
+        """analyze's stale_after from the baseline's windows (api.analysis.stale_after_from)."""
         from types import SimpleNamespace
 
         from monitor import monitored_channels
 
-        from .analysis import _stale_after
+        from .analysis import stale_after_from
 
         channels = monitored_channels(self.stream.spec.param_labels, settings.parameters,
                                       axes=self.axes)
         table = SimpleNamespace(n_rows=t.size, t_history=t, excitation=exc,
                                 std=np.where(exc > 0, np.sqrt(var), np.inf))
         used = replace(self.config, monitor=settings)
-        return _stale_after(table, channels, self.base_n, stream_window(self.config), used)
+        return stale_after_from(table, channels, self.base_n, stream_window(self.config), used)
 
     def _trusted_health(self, health: dict) -> dict:
-        """analyze's reading of the monitor's health (api.analysis._trusted_health): the
+        """analyze's reading of the monitor's health (api.analysis.trusted_health): the
         baseline's own step test (a fault inside the baseline -> not_enough_baseline with
         baseline_change), not_excited after stale_after, not_enough_baseline with the
         reason; cached until the next window."""
         from types import SimpleNamespace
 
-        from .analysis import BaselineChoice, _trusted_health
+        from .analysis import BaselineChoice, trusted_health
 
         key = self.t_end_last  # a new window changes it
         if self._trusted is not None and self._trusted[0] == key:
@@ -496,7 +496,7 @@ class MachineState:
         base = BaselineChoice(n_rows=max(1, base_rows), reason="[baseline] duration")
         used = replace(self.config, monitor=settings)
         stale = self.stale_after if self.stale_after is not None else math.inf
-        out = _trusted_health(health, result, mon.channels, stale, base, table, used, [])
+        out = trusted_health(health, result, mon.channels, stale, base, table, used, [])
         self._trusted = (key, out)
         return {a: dict(h) for a, h in out.items()}
 

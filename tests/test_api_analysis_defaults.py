@@ -174,13 +174,13 @@ def test_baseline_step_test_compares_like_speeds(recordings) -> None:
 def test_information_floor_raises_only_variances_below_their_information() -> None:
     """A weakly excited window may not claim more information than its excitation gives:
     variance >= v_ref / e, v_ref the baseline's least variance x excitation."""
-    from api.analysis import _information_floor
+    from api.analysis import information_floor
 
     var = np.array([[2.0, 1.0], [1.5, 1.0], [1.8, 1.0], [2.3, 1.0], [40.0, 1.0]])
     exc = np.array([[1.0, 0.5], [1.0, 0.5], [0.9, 0.5], [0.07, 0.5], [0.02, 0.5]])
     bad = np.zeros(var.shape, dtype=bool)
     bad[4, 1] = True
-    out = _information_floor(var, exc, bad, 3, 0.05)
+    out = information_floor(var, exc, bad, 3, 0.05)
     # v_ref: min(2.0, 1.5, 1.62) = 1.5; 0.5 for the second column
     np.testing.assert_allclose(out[:, 0], [2.0, 1.5, 1.8, 1.5 / 0.07, 75.0])
     np.testing.assert_allclose(out[:, 1], [1.0, 1.0, 1.0, 1.0, 1.0])  # none below 0.5 / 0.5

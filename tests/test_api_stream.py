@@ -278,7 +278,7 @@ def test_values_out_of_range_are_refused_with_their_index() -> None:
 
 
 def test_variances_after_the_baseline_are_floored_by_their_information_as_analyze() -> None:
-    """api.analysis._information_floor on the stream's windows: v >= v_ref / excitation,
+    """api.analysis.information_floor on the stream's windows: v >= v_ref / excitation,
     v_ref the baseline's least variance x excitation (here 0.9 x 1.0)."""
     st = MachineState(config=MachineConfig())
     base_var = np.array([[1.0], [1.1], [0.9]])
