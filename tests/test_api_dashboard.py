@@ -242,7 +242,22 @@ def test_dashboard_shows_the_break_and_acknowledges_it(tmp_path: Path) -> None:
         (uid,) = [a["uid"] for a in http.get("/v1/alarms").json()
                   if a["axis"] == "y" and a["parameter"] == "coulomb"]
 
-        wait = WebDriverWait(d, 30, poll_frequency=0.1)
+        # The page redraws a table or chart when its data change: an element found a
+        # moment ago can be replaced before it is read, so every read retries on that.
+        wait = WebDriverWait(d, 30, poll_frequency=0.1, ignored_exceptions=(
+            NoSuchElementException, StaleElementReferenceException))
+
+        def attr(locator: tuple[str, str], name: str) -> str:
+            """The attribute of the element now at locator (retried on a redraw)."""
+            got: list[str] = []
+            wait.until(lambda _: got.append(d.find_element(*locator).get_attribute(name))
+                       or True)
+            return got[-1]
+
+        def text(locator: tuple[str, str]) -> str:
+            got: list[str] = []
+            wait.until(lambda _: got.append(d.find_element(*locator).text) or True)
+            return got[-1]
 
         def enter_key(key: str) -> None:
             box = d.find_element(By.ID, "api-key")
@@ -261,7 +276,7 @@ def test_dashboard_shows_the_break_and_acknowledges_it(tmp_path: Path) -> None:
             wait.until(attempt)
 
         def message() -> str:
-            return d.find_element(By.ID, "message").text
+            return text((By.ID, "message"))
 
         d.get(f"{base}/")
         # A wrong key: the 401 message, nothing of the fleet shown.
@@ -273,11 +288,11 @@ def test_dashboard_shows_the_break_and_acknowledges_it(tmp_path: Path) -> None:
         enter_key(reader)
         row_y = (By.CSS_SELECTOR, f'#fleet tr[data-machine="{MACHINE}"][data-axis="y"]')
         wait.until(lambda _: d.find_elements(*row_y))
-        assert d.find_element(*row_y).get_attribute("data-status") == "break"
+        assert attr(row_y, "data-status") == "break"
         row_x = d.find_element(By.CSS_SELECTOR, f'#fleet tr[data-machine="{MACHINE}"]'
                                                 '[data-axis="x"]')
         assert row_x.get_attribute("data-status") == "healthy"
-        assert "break" in d.find_element(*row_y).text
+        assert "break" in text(row_y)
         # A machine registered but not fed yet has its row too.
         silent = d.find_element(By.CSS_SELECTOR, f'#fleet tr[data-machine="{SILENT}"]')
         assert silent.get_attribute("data-status") == "no_data"
@@ -289,14 +304,24 @@ def test_dashboard_shows_the_break_and_acknowledges_it(tmp_path: Path) -> None:
         fig = (By.CSS_SELECTOR, 'figure[data-parameter="coulomb_y"]')
         wait.until(lambda _: d.find_elements(*fig)
                    and d.find_element(*fig).get_attribute("data-alarms") == "1")
-        n_points = int(d.find_element(*fig).get_attribute("data-points"))
+        n_points = int(attr(fig, "data-points"))
         window = BREAK_CONFIG["identification"]["window"]
         assert n_points == pytest.approx(T_BEFORE_PAGE / window, abs=1)
-        chart = d.find_element(*fig)
-        assert len(chart.find_elements(By.CSS_SELECTOR, "svg line.baseline")) == 1
-        assert len(chart.find_elements(By.CSS_SELECTOR, "svg line.alarm")) == 1
-        assert "coulomb_y [N]" in chart.text and "t [s]" in chart.text
-        desc = chart.find_element(By.TAG_NAME, "desc").get_attribute("textContent")
+        drawn: list[tuple[int, int, str, str]] = []
+
+        def read_chart(_: object) -> bool:
+            chart = d.find_element(*fig)
+            drawn.append((
+                len(chart.find_elements(By.CSS_SELECTOR, "svg line.baseline")),
+                len(chart.find_elements(By.CSS_SELECTOR, "svg line.alarm")),
+                chart.text,
+                chart.find_element(By.TAG_NAME, "desc").get_attribute("textContent")))
+            return True
+        wait.until(read_chart)
+        n_baseline, n_alarm, chart_text, desc = drawn[-1]
+        assert n_baseline == 1
+        assert n_alarm == 1
+        assert "coulomb_y [N]" in chart_text and "t [s]" in chart_text
         onset = float(re.search(r"break alarm, onset t = ([\d.]+) s", desc).group(1))
         assert abs(onset - BREAK_T) <= window
         figures = d.find_elements(By.CSS_SELECTOR, "#charts figure")
@@ -305,7 +330,7 @@ def test_dashboard_shows_the_break_and_acknowledges_it(tmp_path: Path) -> None:
 
         # Acknowledging with the read key: the 403 message; the alarm stays open.
         alarm = (By.CSS_SELECTOR, f'#alarms tr[data-alarm="{uid}"]')
-        assert d.find_element(*alarm).get_attribute("data-status") == "open"
+        assert attr(alarm, "data-status") == "open"
         click((By.CSS_SELECTOR, f'#alarms tr[data-alarm="{uid}"] button.ack'))
         wait.until(lambda _: "HTTP 403" in message())
         assert "write or admin key" in message()
@@ -321,7 +346,7 @@ def test_dashboard_shows_the_break_and_acknowledges_it(tmp_path: Path) -> None:
         assert d.find_elements(*button) == []
         assert http.get(f"/v1/alarms/{uid}").json()["status"] == "acknowledged"
         # Acknowledged, not cleared: the axis still reports the break.
-        assert d.find_element(*row_y).get_attribute("data-status") == "break"
+        assert attr(row_y, "data-status") == "break"
 
         # Another machine and back: its charts are drawn again.
         click((By.LINK_TEXT, SILENT))
@@ -332,11 +357,11 @@ def test_dashboard_shows_the_break_and_acknowledges_it(tmp_path: Path) -> None:
                                              'figure[data-parameter="coulomb_y"] svg'))
 
         # Samples arriving while the page is open extend the plots (3-s polling).
-        t_shown = float(d.find_element(*fig).get_attribute("data-t-last"))
+        t_shown = float(attr(fig, "data-t-last"))
         _post_batches(http, samples, T_BEFORE_PAGE, float(samples.t[-1]) + 1.0)
-        wait.until(lambda _: float(d.find_element(*fig).get_attribute("data-t-last"))
+        wait.until(lambda _: float(attr(fig, "data-t-last"))
                    > t_shown + 20.0)
-        assert int(d.find_element(*fig).get_attribute("data-points")) == pytest.approx(
+        assert int(attr(fig, "data-points")) == pytest.approx(
             samples.t[-1] / window, abs=1)
 
         # The whole page (beyond the window) for the README.
