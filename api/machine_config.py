@@ -24,6 +24,7 @@ the service carries the same tables). Every table and key is optional::
 
     [identification]
     window = 5.0                     # [s] (default: chosen from the data by analyze)
+    window_step = 5.0                # [s] estimate spacing (default: window, or chosen)
     chunk_rows = 100000              # rows read at a time
     reference_duration = 300.0       # [s] of the first run for the excitation reference
 
@@ -240,6 +241,10 @@ class MachineConfig:
     window : float, optional
         Identification window [s], > 0; None (default): chosen by ``analyze`` from the
         data (:func:`api.analysis.choose_window`).
+    window_step : float, optional
+        Spacing of the windowed estimates [s], > 0, `window` a whole number of it
+        (overlapping windows); None (default): `window` when that is configured (no
+        overlap), else chosen with the window by ``analyze``.
     chunk_rows : int
         Rows read at a time, >= 1000; default 100 000.
     reference_duration : float
@@ -279,6 +284,7 @@ class MachineConfig:
     model: ModelConfig = field(default_factory=ModelConfig)
     filters: FilterSettings = field(default_factory=FilterSettings)
     window: float | None = None
+    window_step: float | None = None
     chunk_rows: int = 100_000
     reference_duration: float = 300.0
     baseline_fraction: float | None = None
@@ -292,6 +298,15 @@ class MachineConfig:
     def __post_init__(self) -> None:
         if self.window is not None:
             object.__setattr__(self, "window", _positive_float(self.window, "window", "[s]"))
+        if self.window_step is not None:
+            step = _positive_float(self.window_step, "window_step", "[s]")
+            object.__setattr__(self, "window_step", step)
+            blocks = None if self.window is None else round(self.window / step)
+            if blocks is None or blocks < 1 or abs(blocks * step - self.window) > (
+                    1e-6 * self.window):
+                msg = (f"window_step needs a window that is a whole number of it [s], got "
+                       f"window = {self.window!r} and window_step = {step!r}")
+                raise ValueError(msg)
         _positive_float(self.reference_duration, "reference_duration", "[s]")
         if isinstance(self.chunk_rows, bool) or not isinstance(self.chunk_rows, int) or (
             self.chunk_rows < 1000
@@ -335,7 +350,8 @@ class MachineConfig:
             "source": self.source,
             "model": self.model.to_dict(),
             "filters": {f.name: getattr(self.filters, f.name) for f in fields(self.filters)},
-            "identification": {"window": self.window, "chunk_rows": self.chunk_rows,
+            "identification": {"window": self.window, "window_step": self.window_step,
+                               "chunk_rows": self.chunk_rows,
                                "reference_duration": self.reference_duration},
             "baseline": {"fraction": self.baseline_fraction,
                          "min_samples": self.baseline_min_samples,
@@ -440,7 +456,8 @@ def machine_config_from_mapping(data: Mapping[str, object], *,
     ident = toml_table(data, "identification", where)
     base = toml_table(data, "baseline", where)
     for table, values, known in (("identification", ident,
-                                  ("window", "chunk_rows", "reference_duration")),
+                                  ("window", "window_step", "chunk_rows",
+                                   "reference_duration")),
                                  ("baseline", base, ("fraction", "min_samples", "duration"))):
         extra = sorted(set(values) - set(known))
         if extra:
@@ -477,7 +494,7 @@ def machine_config_from_mapping(data: Mapping[str, object], *,
     values: dict[str, object] = {"model": model, "filters": filters, "monitor": monitor,
                                  "causes": causes, "source": where,
                                  "controller": controller_t}
-    for key in ("window", "chunk_rows", "reference_duration"):
+    for key in ("window", "window_step", "chunk_rows", "reference_duration"):
         if key in ident:
             values[key] = ident[key]
     if "fraction" in base:

@@ -28,7 +28,8 @@ from .machine_config import ModelPlan
 class IdentifyTask:
     """One identification job (picklable: plain values only).
 
-    ``window`` [s] gives windowed estimates (None: the batch fit only), ``span`` [s]
+    ``window`` [s] gives windowed estimates (None: the batch fit only), one every
+    ``window_step`` [s] (None: ``window``, no overlap), ``span`` [s]
     reads only the first seconds of the recording, ``reference`` is the excitation
     reference u_i / n (None: the run's own). ``probe_windows`` [s] are further window
     lengths identified from the same read (one more stream each), reported as
@@ -45,6 +46,7 @@ class IdentifyTask:
     reference: tuple[float, ...] | None
     span: float | None
     probe_windows: tuple[float, ...] = ()
+    window_step: float | None = None
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -211,13 +213,14 @@ def _identify(task: IdentifyTask,
                                   reason="fewer than 2 samples: no sampling period")
             force_units = tuple(chunk.force_units[i] for i in index)
             dt = chunk.dt
+            step = task.window if task.window_step is None else task.window_step
             if task.window is not None:
-                win_raw = max(task.filters.decimation, round(task.window / dt))
+                win_raw = max(task.filters.decimation, round(step / dt))
             t_first = float(chunk.t[0])
             ref = None if task.reference is None else np.array(task.reference)
             stream = IdentificationStream(
                 spec, dt=dt, filters=task.filters, window=task.window, forgetting_time=None,
-                excitation_reference=ref,
+                excitation_reference=ref, window_step=task.window_step,
             )
             probes = [IdentificationStream(spec, dt=dt, filters=task.filters, window=w,
                                            forgetting_time=None, excitation_reference=ref)
@@ -268,9 +271,14 @@ def _identify(task: IdentifyTask,
     if w is None:
         win_speed = np.zeros(0)
     else:
+        # the speed sums per step; a window is its last `blocks` steps
+        blocks = 1 if task.window_step is None else max(1, round(task.window / step))
         jw = np.round((w.t_start - t_first) / dt).astype(np.int64) // win_raw
         jw = np.clip(jw, 0, max(0, speed_n.size - 1))
-        win_speed = np.sqrt(speed_sum[jw] / np.maximum(speed_n[jw], 1.0))
+        cs = np.concatenate(([0.0], np.cumsum(speed_sum)))
+        cn = np.concatenate(([0.0], np.cumsum(speed_n)))
+        hi = np.minimum(jw + blocks, speed_n.size)
+        win_speed = np.sqrt((cs[hi] - cs[jw]) / np.maximum(cn[hi] - cn[jw], 1.0))
     return RunEstimates(
         source=task.source,
         labels=b.labels,

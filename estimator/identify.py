@@ -807,6 +807,14 @@ class IdentificationStream:
         Data preparation; default: 100 Hz at 1 kHz, decimation 10.
     window : float or None
         Length of the windowed estimates [s]; None: no windows. Default 5 s.
+    window_step : float or None
+        Spacing of the windowed estimates [s]; None (default): `window`, windows that do
+        not overlap. A shorter step gives overlapping windows, one every `window_step`
+        seconds, each over the last ``round(window / window_step)`` steps (`window`
+        must be a whole number of steps): the windows' sums are added step by step, so
+        an overlapping window costs no more than a short one. For motion whose
+        information comes in bursts (moves between dwells), where a window must span
+        several moves but the monitor needs many estimates.
     forgetting_time : float or None
         tau of the recursive estimate [s] (``math.inf``: growing memory); None: no
         trajectory. Default 5 s.
@@ -832,6 +840,11 @@ class IdentificationStream:
     array([ 4.,  5.,  0., 20.])
     """
 
+    #: Steps per window, and the last steps of the previous take_windows() call (class
+    #: defaults: a stream pickled before window_step existed reads as non-overlapping).
+    _blocks: int = 1
+    _win_carry: tuple = ()
+
     def __init__(
         self,
         spec: RegressorSpec | ModelStructure,
@@ -842,6 +855,7 @@ class IdentificationStream:
         forgetting_time: float | None = 5.0,
         output_period: float = 0.1,
         excitation_reference: FloatArray | None = None,
+        window_step: float | None = None,
     ) -> None:
         self.spec = _as_spec(spec)
         filters = FilterSettings() if filters is None else filters
@@ -853,6 +867,7 @@ class IdentificationStream:
         self.dt = float(dt)
         self.filters = replace(filters, cutoff=cutoff)
         self.window = window
+        self.window_step = window if window_step is None else window_step
         self.forgetting_time = forgetting_time
         self.output_period = output_period
         d = filters.decimation
@@ -861,9 +876,19 @@ class IdentificationStream:
             if not (math.isfinite(window) and window > 0):
                 msg = f"window must be > 0 [s] or None, got {window!r}"
                 raise ValueError(msg)
-            # windows [t0 + j T, t0 + (j + 1) T) of the record's own time base, in raw
-            # samples so that the assignment is exact
-            self._win_raw = max(d, round(window / self.dt))
+            # steps [t0 + j T, t0 + (j + 1) T) of the record's own time base, in raw
+            # samples so that the assignment is exact; a window is the last _blocks steps
+            step = window if window_step is None else window_step
+            if not (math.isfinite(step) and step > 0):
+                msg = f"window_step must be > 0 [s] or None, got {window_step!r}"
+                raise ValueError(msg)
+            blocks = round(window / step)
+            if blocks < 1 or abs(blocks * step - window) > 1e-6 * window:
+                msg = (f"window must be a whole number of window_step, got window = "
+                       f"{window!r} s and window_step = {window_step!r} s")
+                raise ValueError(msg)
+            self._blocks = int(blocks)
+            self._win_raw = max(d, round(step / self.dt))
         if forgetting_time is not None:
             if not (forgetting_time > 0):
                 msg = (
@@ -1196,14 +1221,33 @@ class IdentificationStream:
             msg = "take_windows() needs a window (this stream was made with window=None)"
             raise RuntimeError(msg)
         rows, self._win_rows = self._win_rows, []
-        return self._windows_from_rows(rows)
+        steps = [*self._win_carry, *rows]
+        if self._blocks > 1:
+            self._win_carry = tuple(steps[-(self._blocks - 1):])
+        return self._windows_from_rows(self._slide(steps))
+
+    def _slide(self, steps: list) -> list:
+        """Rows of the windows over consecutive steps: each the sums of the last
+        ``_blocks`` steps (time bounds of the first and last, the last's reference)."""
+        m = self._blocks
+        if m == 1 or len(steps) < m:
+            return list(steps) if m == 1 else []
+        sums = np.cumsum(np.stack([r[0] for r in steps]), axis=0)
+        counts = np.cumsum([r[1] for r in steps])
+        out = []
+        for j in range(m - 1, len(steps)):  # loop over windows (a few per second)
+            lo = j - m
+            s = sums[j] - (sums[lo] if lo >= 0 else 0.0)
+            c = int(counts[j] - (counts[lo] if lo >= 0 else 0))
+            out.append((s, c, steps[j - m + 1][2], steps[j][3], steps[j][4]))
+        return out
 
     def _window_result(self) -> WindowedResult:
-        rows = list(self._win_rows)
+        rows = [*self._win_carry, *self._win_rows]
         part = self._win_partial
         if part is not None and self._window_full_enough(part[2]):
             rows.append(part[1:])
-        return self._windows_from_rows(rows)
+        return self._windows_from_rows(self._slide(rows))
 
     def _windows_from_rows(self, rows: list) -> WindowedResult:
         p, n_dof = self.spec.n_params, self.spec.n_dof
