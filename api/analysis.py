@@ -56,15 +56,19 @@
    The baseline stretch (below) is identified once more with candidate windows from
    the shortest admissible one, :data:`SAMPLES_PER_PARAMETER` decimated samples per
    parameter of the busiest axis (0.3 s at 1 kHz for 3 parameters), in steps of
-   sqrt(2), up to the longest that could give the monitor's 20 baseline samples
-   (and at most :data:`MAX_WINDOW`). Per candidate: the estimates excited in every
-   monitored parameter, and the least median excitation over them. The window is the
-   longest candidate that (a) is not longer than the motion needs: the shortest
-   window whose median excitation reaches :data:`EFFICIENCY` (its estimates keep half
-   the information per sample of long windows; longer ones gain little and locate an
-   onset less finely), and (b) still gives 20 excited estimates of every monitored
-   parameter in the baseline stretch. When no candidate gives 20, the one giving the
-   most is used and health says how much more recording is needed.
+   sqrt(2), up to the longest that could give the monitor's 20 baseline samples with
+   :data:`MAX_OVERLAP` estimates per window length (and at most :data:`MAX_WINDOW`).
+   Per candidate: the estimates excited in every monitored parameter, and the least
+   median excitation over them. The window is the longest candidate that (a) is not
+   longer than the motion needs: the shortest window whose median excitation reaches
+   :data:`EFFICIENCY` (its estimates keep half the information per sample of long
+   windows; longer ones gain little and locate an onset less finely), and (b) still
+   gives 20 excited estimates of every monitored parameter in the baseline stretch
+   with non-overlapping windows. Where none does (motion whose information comes in
+   bursts, moves between dwells, or a short recording) the windows overlap: one
+   estimate every window / m seconds, m = 2 .. :data:`MAX_OVERLAP` the least that
+   gives 20 (``settings.chosen.window.step``). When no candidate gives 20 even so, the
+   one giving the most is used and health says how much more recording is needed.
 
 4. **Monitor the history** (:func:`monitor.replay_monitor`, one monitored sample per
    estimate, the estimate's variance as its weight). The baseline is, unless
@@ -86,7 +90,10 @@
    Health (INTERFACES.md): ``break`` / ``wear``; ``not_enough_baseline``
    (``baseline_needed``, ``recording_needed`` [s], ``reason``), also when the
    baseline's own step test finds a persistent change inside it (a fault in the
-   baseline, :func:`baseline_steadiness`); ``not_excited`` (``not_excited`` =
+   baseline, :func:`baseline_steadiness`), and when the baseline resolves only changes
+   of more than :data:`RESOLUTION_FACTOR` smallest changes of a parameter (a doubling,
+   at the default 10 %: ``unresolved`` = {parameter: detectable_change, min_change,
+   baseline_factor}; no alarm then does not mean healthy); ``not_excited`` (``not_excited`` =
    {parameter: since}) when the latest trusted estimate is older than
    ``stale_after``; ``model_mismatch`` where the model check (:mod:`api.model_check`,
    on the baseline's batch fits) fails, and ``not_modelled`` for serial arms read
@@ -240,8 +247,10 @@ def analyze(
         progress(0.0, float(n_runs))
 
     def task(source: RecordingSource, *, reference: FloatArray | None,
-             span: float | None, window: float | None) -> IdentifyTask:
+             span: float | None, window: float | None,
+             window_step: float | None = None) -> IdentifyTask:
         return IdentifyTask(source=source, plan=plan, filters=config.filters, window=window,
+                     window_step=window_step,
                      chunk_rows=config.chunk_rows, axis_units=axis_units,
                      reference=None if reference is None else tuple(float(x) for x in reference),
                      span=span)
@@ -270,7 +279,8 @@ def analyze(
     if local and progress is not None:
         rows = [count_rows(s) for s in sources]
     results = run_tasks(
-        [task(s, reference=reference, span=None, window=window) for s in sources],
+        [task(s, reference=reference, span=None, window=window, window_step=choice.step)
+         for s in sources],
         scheduler=scheduler, workers=workers, rows=rows,
         progress=None if progress is None else (lambda d: progress(d, float(n_runs))),
     )
@@ -284,7 +294,7 @@ def analyze(
     baseline_n = base_choice.n_rows
     table = replace(table, baseline=np.arange(table.n_rows) < baseline_n)
     stale_after = stale_after_from(table, channels, baseline_n, window, config)
-    used = replace(config, window=window)
+    used = replace(config, window=window, window_step=choice.step)
     if "stale_after" in {f.name for f in fields(MonitorSettings)} and (
             config.monitor.stale_after is None):
         used = replace(used, monitor=replace(config.monitor, stale_after=stale_after))
@@ -395,6 +405,13 @@ BASELINE_SHARE = 1.0 / 3.0
 BASELINE_MAX_SHARE = 0.5
 #: The monitor's least number of baseline samples for a noise model (it refuses fewer).
 BASELINE_SAMPLES = MIN_SAMPLES
+#: At most this many estimates per window length (overlapping windows, one every
+#: window / MAX_OVERLAP seconds): motion whose information comes in bursts (moves
+#: between dwells) needs windows over several moves, and the monitor needs its 20
+#: baseline estimates without a baseline four times as long. Consecutive estimates then
+#: share up to 3/4 of their samples; the monitor's prewhitening (an AR model of the
+#: baseline's estimates, up to order 5) takes that correlation out.
+MAX_OVERLAP = 4
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -410,6 +427,7 @@ class WindowChoice:
 
     window: float
     reason: str
+    step: float | None = None
     candidates: tuple[Mapping[str, float], ...] = ()
     span: float | None = None
     enough: bool = True
@@ -471,7 +489,8 @@ def _choose_window(config: MachineConfig, plan: ModelPlan, sources: Sequence[Rec
         where = None
     n_probe = 1 if n_runs == 1 else max(1, math.ceil(BASELINE_SHARE * n_runs))
     w_min = _shortest_window(plan, config.filters, ref_run.dt)
-    top = MAX_WINDOW if span is None else min(MAX_WINDOW, span / BASELINE_SAMPLES)
+    top = MAX_WINDOW if span is None else min(MAX_WINDOW,
+                                              MAX_OVERLAP * span / BASELINE_SAMPLES)
     grid = [w_min]
     while grid[-1] * WINDOW_STEP <= top * (1.0 + 1e-9):
         grid.append(grid[-1] * WINDOW_STEP)
@@ -483,6 +502,7 @@ def _choose_window(config: MachineConfig, plan: ModelPlan, sources: Sequence[Rec
     probes = [r for r in probes if isinstance(r, RunEstimates)] or [ref_run]
     if config.window is not None:
         return WindowChoice(window=float(config.window), baseline_fits=tuple(probes),
+                            step=config.window_step,
                             reason="[identification] window of the machine config")
     channels = monitored_channels(ref_run.labels, config.monitor.parameters,
                                   axes=ref_run.axis_names)
@@ -519,26 +539,50 @@ def _choose_window(config: MachineConfig, plan: ModelPlan, sources: Sequence[Rec
                      "excited_estimates": n_valid, "median_excitation": med})
     info = next((k for k, r in enumerate(rows) if r["median_excitation"] >= EFFICIENCY),
                 len(rows) - 1)
-    fits = [k for k in range(info + 1) if rows[k]["excited_estimates"] >= BASELINE_SAMPLES]
+
+    def overlapped(k: int, m: int) -> int:
+        """Excited estimates of window k with m estimates per window length (predicted
+        from its non-overlapping windows: the same excited share of m times as many)."""
+        n_k, e_k = rows[k]["estimates"], rows[k]["excited_estimates"]
+        if m == 1 or n_k == 0:
+            return e_k
+        return int(e_k / n_k * ((n_k - 1) * m + 1))
+
+    # the fewest estimates per window length (the least overlap: the most independent
+    # estimates), then the longest window up to the one the motion needs, that gives
+    # the monitor's 20 (measured on the recordings set's tuning part: preferring the
+    # longest window with overlap instead lost 5 of 64 decisions on mixed motion,
+    # whose long windows straddle unlike segments)
+    fits = [(k, m) for m in range(1, MAX_OVERLAP + 1) for k in range(info, -1, -1)
+            if overlapped(k, m) >= BASELINE_SAMPLES]
     reach = (f"the shortest window whose median excitation of every monitored parameter "
              f"reaches {EFFICIENCY:g} is {grid[info]:.3g} s" if
              rows[info]["median_excitation"] >= EFFICIENCY else
              f"no window up to {grid[-1]:.3g} s reaches a median excitation of "
              f"{EFFICIENCY:g} for every monitored parameter")
+    for row_k, row in enumerate(rows):
+        row["overlap_needed"] = next((m for m in range(1, MAX_OVERLAP + 1)
+                                      if overlapped(row_k, m) >= BASELINE_SAMPLES), None)
+    grid_note = (f"windows from {w_min:.3g} s ({SAMPLES_PER_PARAMETER} samples per "
+                 f"parameter) in steps of sqrt(2), at most {MAX_OVERLAP} estimates per "
+                 "window length")
     if fits:
-        k = fits[-1]
+        k, m = fits[0]
         limit = ("" if k == info else
                  f"; longer windows give fewer than {BASELINE_SAMPLES} excited estimates in "
-                 "the baseline stretch")
+                 f"the baseline stretch, even overlapping")
+        step = grid[k] / m
+        spacing = (f", one estimate every {step:.3g} s (windows overlapping by "
+                   f"{m - 1} of {m} steps, for {BASELINE_SAMPLES} excited baseline estimates)"
+                   if m > 1 else "")
         return WindowChoice(
-            window=grid[k], candidates=tuple(rows), span=span_used,
-            baseline_fits=tuple(probes), reason=(f"{reach}{limit}; {grid[k]:.3g} s gives "
-                    f"{rows[k]['excited_estimates']} excited estimates of every monitored "
-                    f"parameter in {where} (the monitor needs {BASELINE_SAMPLES}); "
-                    f"windows from {w_min:.3g} s ({SAMPLES_PER_PARAMETER} samples per "
-                    "parameter) in steps of sqrt(2)"))
-    k = max(range(len(rows)), key=lambda j: (rows[j]["excited_estimates"], j))
-    n_valid = rows[k]["excited_estimates"]
+            window=grid[k], step=None if m == 1 else step, candidates=tuple(rows),
+            span=span_used, baseline_fits=tuple(probes), reason=(
+                f"{reach}{limit}; {grid[k]:.3g} s{spacing} gives about "
+                f"{overlapped(k, m)} excited estimates of every monitored parameter in "
+                f"{where} (the monitor needs {BASELINE_SAMPLES}); {grid_note}"))
+    k = max(range(len(rows)), key=lambda j: (overlapped(j, MAX_OVERLAP), j))
+    n_valid = overlapped(k, MAX_OVERLAP)
     rate = n_valid / span_used if span_used > 0 else 0.0
     needed = None
     if rate > 0:
@@ -546,10 +590,12 @@ def _choose_window(config: MachineConfig, plan: ModelPlan, sources: Sequence[Rec
         needed = {"baseline_seconds": more,
                   "recording_seconds": (BASELINE_SAMPLES / rate) / BASELINE_MAX_SHARE}
     return WindowChoice(
-        window=grid[k], candidates=tuple(rows), span=span_used, enough=False, needed=needed,
-        baseline_fits=tuple(probes),
+        window=grid[k], step=grid[k] / MAX_OVERLAP, candidates=tuple(rows), span=span_used,
+        enough=False, needed=needed, baseline_fits=tuple(probes),
         reason=(f"no window gives the monitor's {BASELINE_SAMPLES} excited estimates of every "
-                f"monitored parameter in {where}: the best, {grid[k]:.3g} s, gives {n_valid}"))
+                f"monitored parameter in {where}: the best, {grid[k]:.3g} s with one "
+                f"estimate every {grid[k] / MAX_OVERLAP:.3g} s, gives about {n_valid}; "
+                f"{grid_note}"))
 
 
 def _baseline_rows(table: EstimateTable, runs: Sequence[RunEstimates], config: MachineConfig,
@@ -637,7 +683,8 @@ def _settings_chosen(config: MachineConfig, choice: WindowChoice, base: Baseline
     n = base.n_rows
     duration = float(table.t_history[n - 1] - table.t_history[0]) if n else 0.0
     return {
-        "window": {"value": choice.window, "reason": choice.reason,
+        "window": {"value": choice.window, "step": choice.step or choice.window,
+                   "reason": choice.reason,
                    "candidates": [dict(c) for c in choice.candidates]},
         "baseline": {"n_estimates": n, "duration": duration,
                      "t_end": float(table.t_end[n - 1]) if n else None,
@@ -762,6 +809,13 @@ def information_floor(variance: FloatArray, excitation: FloatArray, bad: FloatAr
 
 #: A trusted estimate is stale after at least this many windows without one.
 STALE_WINDOWS = 3
+#: "healthy" needs a baseline that resolves changes of at most this many smallest
+#: changes (the monitor's ``min_change``, 10 % by default: a change of half the
+#: parameter's value, a part broken or a lubricant gone, must be visible). A noisier or
+#: shorter baseline makes the CUSUM's design resolution limited (:mod:`monitor.cusum`):
+#: then "no alarm" says nothing about such a change, and the axis is
+#: ``not_enough_baseline`` with the change it can resolve, not healthy.
+RESOLUTION_FACTOR = 10.0
 #: ... and after at least this share of the baseline stretch.
 STALE_BASELINE_SHARE = 0.25
 #: Mechanisms read from these recording formats are serial arms (their SOURCE.md): the
@@ -895,8 +949,48 @@ def trusted_health(health: dict, result: object, channels: Sequence[Channel],
                                + "; give a healthy stretch ([baseline] duration) or record "
                                "a healthy start")
                 notes.append(f"axis {axis}: " + h["reason"])
+        if status in ("healthy", "not_excited"):
+            unresolved = unresolved_parameters(result, chans)
+            if unresolved:
+                status = "not_enough_baseline"
+                h["unresolved"] = unresolved
+                worst = max(unresolved.values(), key=lambda u: u["baseline_factor"])
+                span = float(table.t_history[base.n_rows - 1] - table.t_history[0])
+                h["baseline_needed"] = span * (worst["baseline_factor"] - 1.0)
+                h["recording_needed"] = None
+                h["reason"] = (
+                    "the baseline resolves only large changes of "
+                    + ", ".join(f"{k} (changes above {u['detectable_change']:.3g}, "
+                                f"{u['detectable_change'] / u['min_change']:.0f} times the "
+                                f"smallest change {u['min_change']:.3g})"
+                                for k, u in unresolved.items())
+                    + f": no alarm does not mean healthy; a baseline about "
+                    f"{worst['baseline_factor']:.0f} times as long (or steadier motion, "
+                    "windows whose estimates scatter less) is needed")
         h["status"] = status
         out[axis] = h
+    return out
+
+
+def unresolved_parameters(result: object, chans: Sequence[tuple[int, Channel]]
+                          ) -> dict[str, dict[str, float]]:
+    """Calibrated parameters whose CUSUM resolves only changes above RESOLUTION_FACTOR
+    smallest changes: {parameter: detectable_change, min_change, baseline_factor}, the
+    last the baseline's length over the present one that would resolve that (the
+    baseline-mean error falls as 1 / sqrt(n))."""
+    if result is None or result.baseline is None:
+        return {}
+    out = {}
+    for _, ch in chans:
+        if ch.key not in result.baseline.keys:
+            continue
+        d = result.baseline.channel(ch.key).design
+        if d.min_change_used > RESOLUTION_FACTOR * d.min_change:
+            out[ch.parameter] = {
+                "detectable_change": float(d.min_change_used),
+                "min_change": float(d.min_change),
+                "baseline_factor": float((d.min_change_used
+                                          / (RESOLUTION_FACTOR * d.min_change)) ** 2)}
     return out
 
 

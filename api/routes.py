@@ -52,7 +52,13 @@ from .schemas import (
     SamplesIn,
 )
 from .store import alarms, estimates, jobs, machines, now
-from .stream import BatchError, decode_estimates, downsample_minmax, initial_health
+from .stream import (
+    BatchError,
+    decode_estimates,
+    downsample_minmax,
+    initial_health,
+    stream_window,
+)
 
 router = APIRouter()
 v1 = APIRouter(prefix="/v1")
@@ -120,6 +126,7 @@ def create_machine(body: MachineIn, _: str = _admin, res: Resources = _res) -> d
     """Register a machine with its machine config (409 if the id exists)."""
     try:
         config = machine_config_from_mapping(body.config, where="config")
+        stream_window(config)  # what a stream cannot do is refused at registration
     except (ValueError, TypeError) as exc:
         raise unprocessable(("body", "config"), str(exc)) from None
     created = now()

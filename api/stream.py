@@ -122,7 +122,12 @@ def stream_window(config: MachineConfig) -> float:
     """Identification window of a stream [s]: ``[identification] window``, else the
     longest of 0.5, 1, 2, 5, 10 s that gives ``[baseline] min_samples`` estimates in the
     baseline duration (0.5 s if none does): a stream cannot look at its whole
-    recording as analyze does to choose one."""
+    recording as analyze does to choose one. Overlapping windows (``window_step``) are
+    analyze's only: the stream's speed gating reads one raw window per estimate."""
+    if config.window_step is not None and config.window_step != config.window:
+        msg = (f"[identification] window_step = {config.window_step:g} s: overlapping "
+               "windows are not supported for streams yet; give window alone")
+        raise ValueError(msg)
     if config.window is not None:
         return float(config.window)
     least = config.baseline_min_samples or BASELINE_SAMPLES

@@ -111,7 +111,7 @@ def test_too_short_recording_says_what_is_needed(recordings, tmp_path) -> None:
     from plant.recording import read_recording
 
     s = read_recording(recordings["healthy"])
-    keep = s.t < 12.0
+    keep = s.t < 6.0  # overlapping windows decide from 8 s on (measured)
     short = tmp_path / "short.csv"
     write_recording(Samples(t=s.t[keep], q=s.q[keep], f=s.f[keep], axis_names=s.axis_names),
                     short)
@@ -119,9 +119,9 @@ def test_too_short_recording_says_what_is_needed(recordings, tmp_path) -> None:
     assert r.alarms == ()
     for h in r.health.values():
         assert h["status"] == "not_enough_baseline"
-        # measured: about 20 s more baseline, a recording of about 35 s
-        assert 5.0 < h["baseline_needed"] < 60.0
-        assert 20.0 < h["recording_needed"] < 120.0
+        # measured: about 2 s more baseline, a recording of about 10 s
+        assert 0.5 < h["baseline_needed"] < 60.0
+        assert 6.0 < h["recording_needed"] < 120.0
         assert "more of healthy" in h["reason"]
 
 
@@ -231,3 +231,62 @@ def test_step_test_not_made_by_one_weak_estimate(tmp_path) -> None:
     r = analyze([path], workers=1)
     assert r.alarms == ()
     assert r.status == {"x": "healthy", "y": "healthy"}
+
+
+@pytest.fixture(scope="module")
+def dwell_recordings(tmp_path_factory) -> dict[str, Path]:
+    """60 s of point-to-point moves with dwells (1 s moves, 0.8 s stops) under a PID
+    controller: healthy, and with the Coulomb friction of y up by half at 35 s."""
+    from api.scenario import ControllerConfig, Scenario, run_scenario
+    from api.testset import trajectory
+    from plant.faults import AbruptFault
+    from plant.model import xy_table
+
+    plant = xy_table(force_noise_x=0.5, force_noise_y=0.5, encoder_resolution_x=1e-6,
+                     encoder_resolution_y=1e-6)
+    scenario = Scenario(plant=plant, trajectory=trajectory("point_to_point"),
+                        controller=ControllerConfig(kind="pid"), duration=60.0, seed=3)
+    res = run_scenario(scenario, faults_per_run=(
+        (AbruptFault(axis="y", parameter="coulomb", t_start=35.0, factor=1.5),), ()))
+    root = tmp_path_factory.mktemp("dwell")
+    out = {}
+    for k, name in enumerate(("break", "healthy")):
+        s = res.to_samples(k)
+        out[name] = root / f"{name}.csv"
+        write_recording(Samples(t=s.t, q=s.q, f=s.f, q_ref=s.q_ref, axis_names=s.axis_names),
+                        out[name])
+    return out
+
+
+@pytest.mark.slow
+def test_dwell_motion_overlaps_windows_and_says_what_it_cannot_resolve(dwell_recordings) -> None:
+    for name in ("break", "healthy"):
+        r = analyze([dwell_recordings[name]], workers=1)
+        window = r.chosen["window"]
+        # a window must span moves (0.85 s measured), and 20 of them do not fit in the
+        # first third: one estimate every half window
+        assert window["step"] == pytest.approx(window["value"] / 2)
+        assert "overlapping" in window["reason"]
+        assert r.chosen["baseline"]["duration"] < 20.0  # measured 16.5 s
+        assert r.status["x"] == "healthy"
+        # y's windowed estimates scatter with the moves they hold: the baseline resolves
+        # only changes of about 10.5 N on a Coulomb level of 3.9 N (measured), so no
+        # alarm says nothing about the +2 N break: not healthy, and no wrong alarm
+        assert r.alarms == ()
+        y = r.health["y"]
+        assert y["status"] == "not_enough_baseline"
+        coulomb = y["unresolved"]["coulomb"]
+        assert coulomb["detectable_change"] > 10.0 * coulomb["min_change"]
+        assert "no alarm does not mean healthy" in y["reason"]
+        assert y["baseline_needed"] > 0
+
+
+def test_window_step_needs_a_window_it_divides() -> None:
+    from api.machine_config import MachineConfig
+
+    assert MachineConfig(window=1.0, window_step=0.25).to_dict()["identification"][
+        "window_step"] == 0.25
+    with pytest.raises(ValueError, match="window_step needs a window"):
+        MachineConfig(window_step=0.25)
+    with pytest.raises(ValueError, match="window_step needs a window"):
+        MachineConfig(window=1.0, window_step=0.3)

@@ -574,3 +574,49 @@ def test_relative_force_error_checks_theta() -> None:
         identify(t, q, f, "cartesian")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="chunk_size must be an integer >= 1"):
         identify(t, q, f, SINGLE, chunk_size=0)
+
+
+def _two_sine_record(seconds: float = 12.0):
+    s = ModelStructure(axis_names=("x",), spatial_frequency=(1.0,), periodic=False)
+    t = np.arange(0.0, seconds, 0.001)
+    q = (0.1 * np.sin(2 * np.pi * 0.5 * t) + 0.02 * np.sin(2 * np.pi * 2.1 * t))[:, None]
+    dq = np.gradient(q, t, axis=0)
+    ddq = np.gradient(dq, t, axis=0)
+    f = s.regressor(q, dq, dq, ddq) @ np.array([4.0, 5.0, 0.0, 20.0])
+    f = f + np.random.default_rng(0).normal(0.0, 0.3, f.shape)
+    return s, t, q, f
+
+
+def test_overlapping_windows_are_the_sums_of_their_steps() -> None:
+    s, t, q, f = _two_sine_record()
+
+    def windows(chunk: int, **kw):
+        st = IdentificationStream(s, dt=0.001, forgetting_time=None, **kw)
+        for k in range(0, t.size, chunk):
+            st.update(t[k:k + chunk], q[k:k + chunk], f[k:k + chunk])
+        return st.finish().windows
+
+    plain = windows(2500, window=2.0)
+    over = windows(2500, window=2.0, window_step=0.5)
+    # one window every 0.5 s, each over 2 s: every 4th is a non-overlapping window
+    assert (plain.t_start.size, over.t_start.size) == (6, 21)  # 12 s: 4 * 5 + 1
+    np.testing.assert_allclose(over.theta[::4], plain.theta, rtol=1e-9, atol=1e-9)
+    # 2 s of decimated samples (10 ms apart) each; the first starts after the edge margin
+    np.testing.assert_allclose((over.t_end - over.t_start)[1:-1], 1.99, atol=1e-9)
+    np.testing.assert_allclose(np.diff(over.t_start)[1:], 0.5, atol=1e-9)
+    # handed over as they complete (a service's chunks): the same windows, none twice
+    st = IdentificationStream(s, dt=0.001, forgetting_time=None, window=2.0, window_step=0.5)
+    parts = []
+    for k in range(0, t.size, 1700):
+        st.update(t[k:k + 1700], q[k:k + 1700], f[k:k + 1700])
+        parts.append(st.take_windows().theta)
+    parts.append(st.finish().windows.theta)
+    np.testing.assert_allclose(np.concatenate(parts), over.theta, rtol=1e-9, atol=1e-9)
+
+
+def test_window_step_must_divide_the_window() -> None:
+    s, *_ = _two_sine_record(1.0)
+    with pytest.raises(ValueError, match="whole number of window_step"):
+        IdentificationStream(s, dt=0.001, window=1.0, window_step=0.3)
+    with pytest.raises(ValueError, match="window_step must be > 0"):
+        IdentificationStream(s, dt=0.001, window=1.0, window_step=-0.5)
