@@ -58,15 +58,20 @@
    parameter of the busiest axis (0.3 s at 1 kHz for 3 parameters), in steps of
    sqrt(2), up to the longest that could give the monitor's 20 baseline samples with
    :data:`MAX_OVERLAP` estimates per window length (and at most :data:`MAX_WINDOW`).
-   Per candidate: the estimates excited in every monitored parameter, and the least
-   median excitation over them. The window is the longest candidate that (a) is not
-   longer than the motion needs: the shortest window whose median excitation reaches
-   :data:`EFFICIENCY` (its estimates keep half the information per sample of long
-   windows; longer ones gain little and locate an onset less finely), and (b) still
-   gives 20 excited estimates of every monitored parameter in the baseline stretch
-   with non-overlapping windows. Where none does (motion whose information comes in
-   bursts, moves between dwells, or a short recording) the windows overlap: one
-   estimate every window / m seconds, m = 2 .. :data:`MAX_OVERLAP` the least that
+   Per candidate: the estimates excited in every monitored parameter, their least
+   median excitation, and their **resolution** (:func:`_resolution`): the robust
+   scatter of the excited estimates over sqrt(their number), in smallest changes of
+   the monitor, for the worst monitored parameter: the baseline mean's error, which
+   bounds the smallest change the CUSUM can be designed for. Overlapping windows do
+   not change it (m times the estimates, a sqrt(m) times larger long-run std), so it
+   compares windows of any length fairly. The window is the shortest candidate whose
+   resolution is within :data:`RESOLUTION_SLACK` of the best among those that give 20
+   excited estimates of every monitored parameter in the baseline stretch, at most
+   overlapping :data:`MAX_OVERLAP` times: short windows when estimates are steady
+   (they locate an onset finely), long ones where the estimates of short windows
+   scatter with the motion (point-to-point moves between dwells: a window must span
+   moves). The windows overlap only where non-overlapping ones give fewer than 20:
+   one estimate every window / m seconds, m = 2 .. :data:`MAX_OVERLAP` the least that
    gives 20 (``settings.chosen.window.step``). When no candidate gives 20 even so, the
    one giving the most is used and health says how much more recording is needed.
 
@@ -128,6 +133,7 @@ import numpy as np
 
 from estimator.identify import FilterSettings
 from monitor import Channel, MonitorSettings, monitored_channels, replay_monitor
+from monitor.channels import channel_values
 from monitor.reference import MIN_SAMPLES
 from plant.sources import (
     RecordingSource,
@@ -392,11 +398,6 @@ WINDOW_STEP = math.sqrt(2.0)
 #: Longest candidate window [s]: a break's onset is located only to within about one
 #: window, and this was the fixed default before windows followed the data.
 MAX_WINDOW = 5.0
-#: A window is long enough for the motion when its typical (median) excitation of
-#: every monitored parameter is at least this: it carries at least half the unique
-#: information per sample of the reference motion, i.e. the windowed estimates keep
-#: at least half of the statistical efficiency of long windows.
-EFFICIENCY = 0.5
 #: Without a configured baseline, at most this fraction of a single recording (or of
 #: a history's runs) is the baseline, so that two thirds remain to be tested.
 BASELINE_SHARE = 1.0 / 3.0
@@ -515,7 +516,7 @@ def _choose_window(config: MachineConfig, plan: ModelPlan, sources: Sequence[Rec
         span_used = span
     rows = []
     for k, w in enumerate(grid):
-        exc, std = [], []
+        exc, std, est = [], [], []
         t_end_limit = None if span is None or n_runs > 1 else probes[0].t_first + span
         for r in probes:
             pr = r.probes[k]
@@ -526,20 +527,24 @@ def _choose_window(config: MachineConfig, plan: ModelPlan, sources: Sequence[Rec
                         else pr.t_start + 0.5 * w <= t_end_limit)
                 exc.append(pr.excitation[keep])
                 std.append(pr.std[keep])
+                est.append(pr.theta[keep] if pr.theta is not None
+                           else np.full(pr.std[keep].shape, np.nan))
             else:  # a run shorter than the window: its batch estimate
                 exc.append(r.excitation[None])
                 std.append(r.std[None])
+                est.append(r.theta[None])
         exc_all = np.concatenate(exc) if exc else np.zeros((0, len(ref_run.labels)))
         std_all = np.concatenate(std) if std else np.zeros((0, len(ref_run.labels)))
         valid = _valid_rows(exc_all, std_all, channels, thr)
         n_valid = int(valid.sum(axis=0).min()) if exc_all.shape[0] else 0
         med = (float(np.median(_channel_excitation(exc_all, channels), axis=0).min())
                if exc_all.shape[0] else 0.0)
+        est_all = np.concatenate(est) if est else np.zeros((0, len(ref_run.labels)))
         rows.append({"window": w, "estimates": int(exc_all.shape[0]),
-                     "excited_estimates": n_valid, "median_excitation": med})
-    info = next((k for k, r in enumerate(rows) if r["median_excitation"] >= EFFICIENCY),
-                len(rows) - 1)
-
+                     "excited_estimates": n_valid, "median_excitation": med,
+                     "resolution": _resolution(est_all, valid, channels, config)})
+        if not math.isfinite(rows[-1]["resolution"]):
+            rows[-1]["resolution"] = None
     def overlapped(k: int, m: int) -> int:
         """Excited estimates of window k with m estimates per window length (predicted
         from its non-overlapping windows: the same excited share of m times as many)."""
@@ -548,29 +553,25 @@ def _choose_window(config: MachineConfig, plan: ModelPlan, sources: Sequence[Rec
             return e_k
         return int(e_k / n_k * ((n_k - 1) * m + 1))
 
-    # the fewest estimates per window length (the least overlap: the most independent
-    # estimates), then the longest window up to the one the motion needs, that gives
-    # the monitor's 20 (measured on the recordings set's tuning part: preferring the
-    # longest window with overlap instead lost 5 of 64 decisions on mixed motion,
-    # whose long windows straddle unlike segments)
-    fits = [(k, m) for m in range(1, MAX_OVERLAP + 1) for k in range(info, -1, -1)
-            if overlapped(k, m) >= BASELINE_SAMPLES]
-    reach = (f"the shortest window whose median excitation of every monitored parameter "
-             f"reaches {EFFICIENCY:g} is {grid[info]:.3g} s" if
-             rows[info]["median_excitation"] >= EFFICIENCY else
-             f"no window up to {grid[-1]:.3g} s reaches a median excitation of "
-             f"{EFFICIENCY:g} for every monitored parameter")
     for row_k, row in enumerate(rows):
         row["overlap_needed"] = next((m for m in range(1, MAX_OVERLAP + 1)
                                       if overlapped(row_k, m) >= BASELINE_SAMPLES), None)
     grid_note = (f"windows from {w_min:.3g} s ({SAMPLES_PER_PARAMETER} samples per "
                  f"parameter) in steps of sqrt(2), at most {MAX_OVERLAP} estimates per "
                  "window length")
-    if fits:
-        k, m = fits[0]
-        limit = ("" if k == info else
-                 f"; longer windows give fewer than {BASELINE_SAMPLES} excited estimates in "
-                 f"the baseline stretch, even overlapping")
+    # of the windows whose baseline estimates resolve a change about as well as the best
+    # (within RESOLUTION_SLACK), the one needing the least overlap (overlapping
+    # estimates are correlated: the noise model's persistence is less certain and the
+    # CUSUM's threshold higher), then the shortest (an onset is located to about a
+    # window), with the least overlap that gives the monitor's 20 excited estimates
+    ok = [k for k, row in enumerate(rows) if row["overlap_needed"] is not None
+          and row["resolution"] is not None]
+    if ok:
+        best = min(rows[k]["resolution"] for k in ok)
+        good = max(RESOLUTION_SLACK * best, RESOLUTION_ENOUGH)
+        k = min((k for k in ok if rows[k]["resolution"] <= good),
+                key=lambda j: (rows[j]["overlap_needed"], j))
+        m = rows[k]["overlap_needed"]
         step = grid[k] / m
         spacing = (f", one estimate every {step:.3g} s (windows overlapping by "
                    f"{m - 1} of {m} steps, for {BASELINE_SAMPLES} excited baseline estimates)"
@@ -578,9 +579,13 @@ def _choose_window(config: MachineConfig, plan: ModelPlan, sources: Sequence[Rec
         return WindowChoice(
             window=grid[k], step=None if m == 1 else step, candidates=tuple(rows),
             span=span_used, baseline_fits=tuple(probes), reason=(
-                f"{reach}{limit}; {grid[k]:.3g} s{spacing} gives about "
-                f"{overlapped(k, m)} excited estimates of every monitored parameter in "
-                f"{where} (the monitor needs {BASELINE_SAMPLES}); {grid_note}"))
+                f"of the windows giving the monitor's {BASELINE_SAMPLES} excited estimates "
+                f"of every monitored parameter in {where}, {grid[k]:.3g} s resolves a "
+                f"change best: the baseline mean's error is {rows[k]['resolution']:.3g} "
+                f"smallest changes in its worst parameter (best {best:.3g}; of the windows "
+                f"within {RESOLUTION_SLACK:g} times the best or below {RESOLUTION_ENOUGH:g} "
+                f"the one needing the least overlap, then the shortest){spacing}; "
+                f"{grid_note}"))
     k = max(range(len(rows)), key=lambda j: (overlapped(j, MAX_OVERLAP), j))
     n_valid = overlapped(k, MAX_OVERLAP)
     rate = n_valid / span_used if span_used > 0 else 0.0
@@ -596,6 +601,38 @@ def _choose_window(config: MachineConfig, plan: ModelPlan, sources: Sequence[Rec
                 f"monitored parameter in {where}: the best, {grid[k]:.3g} s with one "
                 f"estimate every {grid[k] / MAX_OVERLAP:.3g} s, gives about {n_valid}; "
                 f"{grid_note}"))
+
+
+#: The window is the shortest whose resolution (:func:`_resolution`) is within this
+#: factor of the best candidate's: a shorter window locates an onset more finely, and
+#: a quarter more noise in the baseline mean costs little.
+RESOLUTION_SLACK = 1.5
+#: ... or whose resolution is at most this (the baseline mean known to a tenth of the
+#: smallest change: finer gains nothing the monitor could use).
+RESOLUTION_ENOUGH = 0.1
+
+
+def _resolution(theta: FloatArray, valid: FloatArray, channels: Sequence[Channel],
+                config: MachineConfig) -> float:
+    """How finely a window's estimates in the baseline stretch resolve a change: the
+    worst over the monitored channels of s / sqrt(n) / min_change, s the robust scatter
+    (1.4826 MAD) of the n excited estimates, min_change the monitor's smallest change at
+    their median. The baseline mean's error, in smallest changes; overlapping the
+    windows does not change it (m times the estimates, a sqrt(m) times larger long-run
+    std). inf where a channel has fewer than 3 excited estimates or no estimates."""
+    if theta.shape[0] == 0 or not np.all(np.isfinite(theta[valid.any(axis=1)])):
+        return math.inf
+    values = channel_values(channels, theta)
+    worst = 0.0
+    for c, ch in enumerate(channels):
+        x = values[valid[:, c], c]
+        if x.size < 3:
+            return math.inf
+        med = float(np.median(x))
+        scatter = 1.4826 * float(np.median(np.abs(x - med)))
+        smallest = config.monitor.min_change_for(ch, med)
+        worst = max(worst, scatter / math.sqrt(x.size) / smallest)
+    return worst
 
 
 def _baseline_rows(table: EstimateTable, runs: Sequence[RunEstimates], config: MachineConfig,
@@ -640,6 +677,13 @@ def _baseline_rows(table: EstimateTable, runs: Sequence[RunEstimates], config: M
         reason = (f"{share}: the motion's slow variations (speed, operating point) must "
                   "be in the healthy reference, and two thirds remain to be tested")
         short = np.nonzero(cum.min(axis=1) >= BASELINE_SAMPLES)[0] if valid.size else []
+        cycle = motion_cycle(table) if len(runs) == 1 else None
+        if cycle is not None and len(short):
+            # the healthy reference must hold one whole cycle of a repeating motion:
+            # later estimates are compared only with like motion
+            t_cycle = float(table.t_start[0]) + cycle
+            n_cycle = max(1, int(np.count_nonzero(table.t_end <= t_cycle + 1e-9)))
+            short = np.array([max(int(short[0]), n_cycle - 1)])
         if len(short) and short[0] + 1 < cap:
             # enough sooner: every second more of baseline is a second in which a fault
             # cannot be seen (later estimates are compared only at the speeds it saw)
@@ -648,8 +692,17 @@ def _baseline_rows(table: EstimateTable, runs: Sequence[RunEstimates], config: M
                 n_rows = int(np.count_nonzero(table.run <= int(table.run[n_rows - 1])))
             reason = (f"until every monitored parameter has {BASELINE_SAMPLES} excited "
                       "estimates (the monitor's minimum for a noise model; a longer "
-                      "baseline hides a fault inside it), at most " + share
+                      "baseline hides a fault inside it)"
+                      + (f" and one cycle of the motion, which repeats every {cycle:.3g} s "
+                         "(the speed's autocorrelation)" if cycle is not None else "")
+                      + ", at most " + share
                       + (", whole runs" if len(runs) > 1 else ""))
+        if cycle is not None and "repeats" not in reason:
+            covered = float(table.t_end[n_rows - 1] - table.t_start[0]) >= cycle - 1e-9
+            reason += (f"; the motion repeats every {cycle:.3g} s (the speed's "
+                       "autocorrelation)" + ("" if covered else
+                                             ", longer than the baseline: later motion it "
+                                             "did not see is compared only at like speeds"))
         if cum[n_rows - 1].min() < BASELINE_SAMPLES:
             # too few excited estimates in it: extend to the monitor's minimum, but to
             # at most half of the data (half is left to test)
@@ -675,6 +728,45 @@ def _baseline_rows(table: EstimateTable, runs: Sequence[RunEstimates], config: M
             needed = dict(choice.needed)
     return BaselineChoice(n_rows=n_rows, reason=reason, enough=not short, n_valid=n_valid,
                           needed=needed)
+
+
+#: A motion repeats with period P when the autocorrelation of its windows' RMS speed
+#: has a local maximum of at least this at lag P (and the recording holds two periods).
+CYCLE_CORRELATION = 0.5
+#: ... and at least this share of the highest such maximum (the whole cycle).
+CYCLE_SHARE = 0.9
+
+
+def motion_cycle(table: EstimateTable) -> float | None:
+    """The period [s] after which a single recording's motion repeats, or None.
+
+    From the windows' RMS speed (``table.speed``, one per estimate, evenly spaced in a
+    single recording): the first local maximum of its autocorrelation that reaches
+    CYCLE_CORRELATION and CYCLE_SHARE of the highest one, at a lag of at most half the
+    recording. A point-to-point cycle of
+    four moves, a circle whose speed swings, a mix of segments: each repeats, and a
+    baseline shorter than one repetition would meet later motion it never saw (whose
+    estimates differ where the model fits only approximately)."""
+    v = None if table.speed is None else np.asarray(table.speed, dtype=float)
+    if v is None or v.size < 8 or not np.all(np.isfinite(v)):
+        return None
+    dt = np.diff(table.t_end)[:-1]  # the last window may end early (the record's edge)
+    if dt.size < 4 or not np.allclose(dt, np.median(dt), rtol=0.05):
+        return None
+    step = float(np.median(dt))
+    x = v - v.mean()
+    var = float(np.dot(x, x))
+    if var <= 0:
+        return None
+    n = x.size
+    r = np.array([float(np.dot(x[:n - k], x[k:])) / var * n / (n - k)
+                  for k in range(n // 2 + 1)])  # loop over lags (a few hundred)
+    peaks = [k for k in range(2, r.size - 1) if r[k] >= r[k - 1] and r[k] >= r[k + 1]]
+    if not peaks:
+        return None
+    # the whole cycle, not a part of it that nearly repeats (one move of four)
+    least = max(CYCLE_CORRELATION, CYCLE_SHARE * max(r[k] for k in peaks))
+    return next((float(k * step) for k in peaks if r[k] >= least), None)
 
 
 def _settings_chosen(config: MachineConfig, choice: WindowChoice, base: BaselineChoice,

@@ -61,6 +61,8 @@ class WindowProbe:
         Window bounds [s].
     std, excitation : ndarray, shape (n_windows, n_params)
     relative_error : ndarray, shape (n_windows,)
+    theta : ndarray, shape (n_windows, n_params), optional
+        The windows' estimates [parameter units] (their scatter is the monitor's noise).
     """
 
     window: float
@@ -69,6 +71,7 @@ class WindowProbe:
     std: FloatArray
     excitation: FloatArray
     relative_error: FloatArray
+    theta: FloatArray | None = None
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -263,7 +266,7 @@ def _identify(task: IdentifyTask,
         probe_results.append(WindowProbe(
             window=float(p.window), t_start=pw.t_start.copy(), t_end=pw.t_end.copy(),
             std=std_from_covariance(pw.covariance), excitation=pw.excitation.copy(),
-            relative_error=pw.relative_error.copy()))
+            relative_error=pw.relative_error.copy(), theta=pw.theta.copy()))
     b = result.batch
     w = result.windows
     empty = np.zeros((0, spec.n_params))

@@ -18,6 +18,7 @@ smallest change is 1.0 N), no alarm.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -87,7 +88,17 @@ def test_new_user_recording_gives_the_break_at_defaults(recordings) -> None:
 def test_new_user_healthy_recording_is_healthy(recordings) -> None:
     r = analyze([recordings["healthy"]], workers=1)
     assert r.alarms == ()
-    assert r.status == {"x": "healthy", "y": "healthy"}
+    # the baseline holds one whole speed swing (20 s, the speed's autocorrelation), over
+    # which y's Coulomb estimate swings with the speed (the fitted model is approximate):
+    # its noise model is persistent, and the baseline resolves only changes of 9 N on a
+    # level of 4 N (measured 8.99 N, 22 smallest changes): no alarm is not "healthy"
+    assert r.status == {"x": "healthy", "y": "not_enough_baseline"}
+    assert 18.0 < r.chosen["baseline"]["duration"] <= 20.0  # measured 19.1 s
+    cycle = re.search(r"repeats every ([\d.]+) s", r.chosen["baseline"]["reason"])
+    assert cycle is not None and 19.0 < float(cycle.group(1)) < 21.0  # the 20-s swing
+    y = r.health["y"]["unresolved"]
+    assert set(y) == {"coulomb"}
+    assert y["coulomb"]["detectable_change"] > 10.0 * y["coulomb"]["min_change"]
     # the last window of the file is not excited: the last trusted status stands
     for h in r.health.values():
         assert 59.0 - r.config.window <= h["t_trusted"] <= 60.0
@@ -101,9 +112,10 @@ def test_fault_inside_the_baseline_is_said_not_hidden(recordings) -> None:
     assert x["status"] == "not_enough_baseline"
     change = x["baseline_change"]["coulomb"]
     assert change["change"] > 2.0 and change["z"] > 5.0  # measured +4.0 N, z = 55
-    assert abs(change["at"] - EARLY) < 2.0  # measured 12.3 s
+    assert abs(change["at"] - EARLY) < 3.0  # measured 14.1 s (the split's median)
     assert "not steady" in x["reason"] and x["baseline_needed"] > 0
-    assert r.status["y"] == "healthy"
+    assert r.status["y"] == "not_enough_baseline"  # as on the healthy twin: unresolved
+    assert set(r.health["y"]["unresolved"]) == {"coulomb"}
 
 
 @pytest.mark.slow
@@ -207,7 +219,10 @@ def test_long_varying_circle_healthy_has_no_alarm(tmp_path) -> None:
     write_recording(Samples(t=s.t, q=s.q, f=s.f, axis_names=s.axis_names), path)
     r = analyze([path], workers=1)
     assert r.alarms == ()
-    assert r.status == {"x": "healthy", "y": "healthy"}
+    # y's Coulomb estimate swings with the speed: its one-swing baseline resolves only
+    # changes above 12.6 N (measured), so y says not_enough_baseline, not healthy
+    assert r.status == {"x": "healthy", "y": "not_enough_baseline"}
+    assert set(r.health["y"]["unresolved"]) == {"coulomb"}
 
 
 @pytest.mark.slow
