@@ -71,7 +71,7 @@
    (they locate an onset finely), long ones where the estimates of short windows
    scatter with the motion (point-to-point moves between dwells: a window must span
    moves). The windows overlap only where non-overlapping ones give fewer than 20:
-   one estimate every window / m seconds, m = 2 .. :data:`MAX_OVERLAP` the least that
+   one estimate every window / m seconds, m up to :data:`MAX_OVERLAP` the least that
    gives 20 (``settings.chosen.window.step``). When no candidate gives 20 even so, the
    one giving the most is used and health says how much more recording is needed.
 
@@ -409,10 +409,12 @@ BASELINE_SAMPLES = MIN_SAMPLES
 #: At most this many estimates per window length (overlapping windows, one every
 #: window / MAX_OVERLAP seconds): motion whose information comes in bursts (moves
 #: between dwells) needs windows over several moves, and the monitor needs its 20
-#: baseline estimates without a baseline four times as long. Consecutive estimates then
-#: share up to 3/4 of their samples; the monitor's prewhitening (an AR model of the
-#: baseline's estimates, up to order 5) takes that correlation out.
-MAX_OVERLAP = 4
+#: baseline estimates without a baseline twice as long. Consecutive estimates then
+#: share half their samples; the monitor's prewhitening (an AR model of the baseline's
+#: estimates) takes that correlation out, less surely the more they share: 4 gave the
+#: same results on the recordings set's tuning part but short recordings decided from
+#: 5-s baselines, one point-to-point break unseen (bench_analyze --shortest).
+MAX_OVERLAP = 2
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
