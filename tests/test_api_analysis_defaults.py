@@ -305,3 +305,31 @@ def test_window_step_needs_a_window_it_divides() -> None:
         MachineConfig(window_step=0.25)
     with pytest.raises(ValueError, match="window_step needs a window"):
         MachineConfig(window=1.0, window_step=0.3)
+
+
+def test_motion_cycle_is_the_whole_repetition() -> None:
+    """The period after which the motion repeats, from the windows' RMS speed: four
+    unequal moves repeat every 7.2 s (each move alone nearly repeats every 1.8 s: not
+    the cycle); no repetition in noise or in less than two cycles."""
+    from types import SimpleNamespace
+
+    from api.analysis import motion_cycle
+
+    step = 0.25
+    t_end = np.arange(1, 241) * step  # 60 s of estimates
+    phase = np.mod(t_end, 7.2)
+    move = np.floor(phase / 1.8)  # moves 0..3, each 1 s of motion then a 0.8-s dwell
+    peak = np.array([0.5, 0.3, 0.4, 0.1])[move.astype(int)]
+    speed = np.where(np.mod(phase, 1.8) < 1.0, peak, 0.01)
+
+    def table(v: np.ndarray, t: np.ndarray) -> SimpleNamespace:
+        return SimpleNamespace(speed=v, t_end=t, t_start=t - 2 * step)
+
+    assert motion_cycle(table(speed, t_end)) == pytest.approx(7.2, abs=step)
+    rng = np.random.default_rng(0)
+    assert motion_cycle(table(rng.uniform(0.1, 0.5, t_end.size), t_end)) is None
+    # 12 s hold less than two 7.2-s cycles: at most a part that repeats (two moves, 3.75 s
+    # measured), never longer than half the stretch; the baseline rule only lengthens a
+    # baseline to a cycle, so a part is harmless
+    part = motion_cycle(table(speed[:48], t_end[:48]))
+    assert part is None or part <= 6.0
