@@ -372,7 +372,8 @@ class AlarmBook:
         if window.n.size < MIN_WINDOW:
             return None
         return fit_change(window.t, window.x, baseline.reference, weights=window.w,
-                          starts=window.start, confidence=self.settings.confidence)
+                          starts=window.start, confidence=self.settings.confidence,
+                          earliest=baseline.t_end)
 
     def _settings(self, baseline: ChannelBaseline) -> dict[str, object]:
         s = self.settings

@@ -187,6 +187,7 @@ def fit_change(
     weights: FloatArray | None = None,
     starts: FloatArray | None = None,
     confidence: float = 0.95,
+    earliest: float | None = None,
 ) -> ChangeFit:
     """GLS fits of the step and ramp models with the change time searched.
 
@@ -205,6 +206,11 @@ def fit_change(
         Predictor restarts (gaps), as in :func:`monitor.reference.whiten`.
     confidence : float
         Level of the intervals and of ``distinguishable``.
+    earliest : float, optional
+        No change before this time [s] (the end of a healthy baseline: a change found
+        by its detector after the baseline did not start inside it). The change time is
+        searched from the first sample at or after it (from the window's start when
+        none is).
 
     Examples
     --------
@@ -250,6 +256,11 @@ def fit_change(
     a11_r = np.maximum(s2 - 2.0 * tk * s1 + tk * tk * s0, 0.0)
     rss_r, b0_r, b1_r = _regress(a00, b0, yy, a01_r, a11_r, y1 - tk * y0)
     rss0 = yy - b0 * b0 / a00
+    if earliest is not None and np.any(t[ks] >= earliest):
+        # only change times after `earliest` (the step sits between samples k-1 and k)
+        early = t[ks] < earliest
+        rss_s = np.where(early, np.inf, rss_s)
+        rss_r = np.where(early, np.inf, rss_r)
     js = int(np.argmin(rss_s))
     jr = int(np.argmin(rss_r))
     lam = float(rss_r[jr] - rss_s[js])

@@ -142,3 +142,22 @@ def test_separability_refuses_bad_input(kwargs, match):
     args = {"duration": 1.0, "long_run_std": 1.0, "sample_period": 0.1, **kwargs}
     with pytest.raises(ValueError, match=match):
         separability(1.0, args.pop("duration"), **args)
+
+
+def test_change_time_is_not_searched_before_earliest() -> None:
+    """A change detected after a healthy baseline did not start inside it: with
+    ``earliest`` the change time is searched only from there (a ramp that really starts
+    at 4 s is then fitted from 6 s on, the step of a break at 8 s is unaffected)."""
+    ref = Reference(mean=1.0, coefficients=((),), innovation_var=(0.01,),
+                    n_samples=1000, phi_sum_se=0.0)
+    t = np.arange(100) * 0.1
+    noise = np.random.default_rng(1).normal(0.0, 0.1, 100)
+    ramp = 1.0 + 0.2 * np.maximum(t - 4.0, 0.0) + noise
+    free = fit_change(t, ramp, ref)
+    held = fit_change(t, ramp, ref, earliest=6.0)
+    assert str(free.kind) == "wear" and abs(free.onset - 4.0) < 0.5
+    assert held.onset >= 6.0 and held.onset_low >= 5.95
+    step = 1.0 + 0.5 * (t >= 8.0) + noise
+    assert fit_change(t, step, ref, earliest=3.0).onset == fit_change(t, step, ref).onset
+    # no sample after `earliest`: the whole window is searched
+    assert fit_change(t, step, ref, earliest=20.0).onset == fit_change(t, step, ref).onset
