@@ -498,6 +498,21 @@ def _choose_window(config: MachineConfig, plan: ModelPlan, sources: Sequence[Rec
     while grid[-1] * WINDOW_STEP <= top * (1.0 + 1e-9):
         grid.append(grid[-1] * WINDOW_STEP)
     grid = [round(w, 6) for w in grid] if config.window is None else []
+    # a repeating motion (a cycle of moves) also gets a window of one whole cycle: each
+    # such window holds the same motion, so its estimates do not scatter with which
+    # moves a window holds (feasible: CYCLE_OVERLAP estimates per cycle give the
+    # monitor's 20 in the baseline stretch)
+    cycle = None
+    if grid and ref_run.speed_profile is not None and ref_run.profile_period:
+        prof = np.asarray(ref_run.speed_profile)
+        if span is not None:
+            prof = prof[:max(1, int(span / ref_run.profile_period))]
+        cycle = repetition_period(prof, float(ref_run.profile_period))
+        feasible = cycle is not None and cycle > grid[-1] * 1.05 and (
+            span is None or cycle <= CYCLE_OVERLAP * span / BASELINE_SAMPLES)
+        cycle = round(cycle, 6) if feasible else None
+        if cycle is not None:
+            grid.append(cycle)
     probes = run_tasks(
         [replace(task(s, reference=reference, span=span if n_runs == 1 else None,
                       window=None), probe_windows=tuple(grid)) for s in sources[:n_probe]],
@@ -555,9 +570,13 @@ def _choose_window(config: MachineConfig, plan: ModelPlan, sources: Sequence[Rec
             return e_k
         return int(e_k / n_k * ((n_k - 1) * m + 1))
 
+    def most_overlap(k: int) -> int:
+        return CYCLE_OVERLAP if cycle is not None and grid[k] == cycle else MAX_OVERLAP
+
     for row_k, row in enumerate(rows):
-        row["overlap_needed"] = next((m for m in range(1, MAX_OVERLAP + 1)
+        row["overlap_needed"] = next((m for m in range(1, most_overlap(row_k) + 1)
                                       if overlapped(row_k, m) >= BASELINE_SAMPLES), None)
+        row["motion_cycle"] = cycle is not None and grid[row_k] == cycle
     grid_note = (f"windows from {w_min:.3g} s ({SAMPLES_PER_PARAMETER} samples per "
                  f"parameter) in steps of sqrt(2), at most {MAX_OVERLAP} estimates per "
                  "window length")
@@ -575,6 +594,7 @@ def _choose_window(config: MachineConfig, plan: ModelPlan, sources: Sequence[Rec
                 key=lambda j: (rows[j]["overlap_needed"], j))
         m = rows[k]["overlap_needed"]
         step = grid[k] / m
+        whole = " (one whole cycle of the motion, which repeats)" if rows[k]["motion_cycle"] else ""
         spacing = (f", one estimate every {step:.3g} s (windows overlapping by "
                    f"{m - 1} of {m} steps, for {BASELINE_SAMPLES} excited baseline estimates)"
                    if m > 1 else "")
@@ -583,7 +603,8 @@ def _choose_window(config: MachineConfig, plan: ModelPlan, sources: Sequence[Rec
             span=span_used, baseline_fits=tuple(probes), reason=(
                 f"of the windows giving the monitor's {BASELINE_SAMPLES} excited estimates "
                 f"of every monitored parameter in {where}, {grid[k]:.3g} s resolves a "
-                f"change best: the baseline mean's error is {rows[k]['resolution']:.3g} "
+                f"change best{whole}: the baseline mean's error is "
+                f"{rows[k]['resolution']:.3g} "
                 f"smallest changes in its worst parameter (best {best:.3g}; of the windows "
                 f"within {RESOLUTION_SLACK:g} times the best or below {RESOLUTION_ENOUGH:g} "
                 f"the one needing the least overlap, then the shortest){spacing}; "
@@ -732,6 +753,10 @@ def _baseline_rows(table: EstimateTable, runs: Sequence[RunEstimates], config: M
                           needed=needed)
 
 
+#: Estimates per window length of a window of one whole motion cycle: its windows
+#: hold the same motion, so a baseline of 5.75 cycles (20 estimates) is not the short,
+#: unrepresentative baseline that MAX_OVERLAP guards against.
+CYCLE_OVERLAP = 4
 #: A motion repeats with period P when the autocorrelation of its windows' RMS speed
 #: has a local maximum of at least this at lag P (and the recording holds two periods).
 CYCLE_CORRELATION = 0.5
@@ -743,19 +768,27 @@ def motion_cycle(table: EstimateTable) -> float | None:
     """The period [s] after which a single recording's motion repeats, or None.
 
     From the windows' RMS speed (``table.speed``, one per estimate, evenly spaced in a
-    single recording): the first local maximum of its autocorrelation that reaches
-    CYCLE_CORRELATION and CYCLE_SHARE of the highest one, at a lag of at most half the
-    recording. A point-to-point cycle of
-    four moves, a circle whose speed swings, a mix of segments: each repeats, and a
-    baseline shorter than one repetition would meet later motion it never saw (whose
-    estimates differ where the model fits only approximately)."""
+    single recording), by :func:`repetition_period`. A point-to-point cycle of four
+    moves, a circle whose speed swings, a mix of segments: each repeats, and a baseline
+    shorter than one repetition would meet later motion it never saw (whose estimates
+    differ where the model fits only approximately)."""
     v = None if table.speed is None else np.asarray(table.speed, dtype=float)
     if v is None or v.size < 8 or not np.all(np.isfinite(v)):
         return None
     dt = np.diff(table.t_end)[:-1]  # the last window may end early (the record's edge)
     if dt.size < 4 or not np.allclose(dt, np.median(dt), rtol=0.05):
         return None
-    step = float(np.median(dt))
+    return repetition_period(v, float(np.median(dt)))
+
+
+def repetition_period(speed: FloatArray, step: float) -> float | None:
+    """The period [s] of an evenly sampled speed series (``step`` [s] apart), or None:
+    the first local maximum of its autocorrelation that reaches CYCLE_CORRELATION and
+    CYCLE_SHARE of the highest one, at a lag of at most half the series (the whole
+    cycle, not a part of it that nearly repeats, such as one move of four)."""
+    v = np.asarray(speed, dtype=float)
+    if v.size < 8 or not np.all(np.isfinite(v)):
+        return None
     x = v - v.mean()
     var = float(np.dot(x, x))
     if var <= 0:
@@ -766,7 +799,6 @@ def motion_cycle(table: EstimateTable) -> float | None:
     peaks = [k for k in range(2, r.size - 1) if r[k] >= r[k - 1] and r[k] >= r[k + 1]]
     if not peaks:
         return None
-    # the whole cycle, not a part of it that nearly repeats (one move of four)
     least = max(CYCLE_CORRELATION, CYCLE_SHARE * max(r[k] for k in peaks))
     return next((float(k * step) for k in peaks if r[k] >= least), None)
 

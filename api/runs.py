@@ -114,6 +114,12 @@ class RunEstimates:
         circle it is r w whatever the phase, unlike a single axis's RMS velocity.
     speed : float
         The same over the whole run.
+    speed_profile : ndarray, shape (n_bins,)
+        The same per bin of ``profile_period`` seconds (about PROFILE_PERIOD, a whole
+        number of samples) from the run's first sample: the motion's repetition is read
+        from it.
+    profile_period : float
+        Bin length of ``speed_profile`` [s].
     probes : tuple of WindowProbe
         The task's probe windows, in its order.
     """
@@ -146,6 +152,8 @@ class RunEstimates:
     window_residual_rms: FloatArray | None = None
     window_speed: FloatArray | None = None
     speed: float | None = None
+    speed_profile: FloatArray | None = None
+    profile_period: float | None = None
     probes: tuple[WindowProbe, ...] = ()
 
     @property
@@ -196,6 +204,10 @@ def _identify(task: IdentifyTask,
     win_raw = 1 << 62
     speed_sum = np.zeros(0)
     speed_n = np.zeros(0)
+    # the speed profile: the same sums per PROFILE_PERIOD bin (the motion's cycle)
+    prof_raw = 1
+    prof_sum = np.zeros(0)
+    prof_n = np.zeros(0)
     q_prev = None
     for chunk in iter_source(task.source, task.chunk_rows, units):
         if stream is None:
@@ -249,6 +261,14 @@ def _identify(task: IdentifyTask,
                 speed_n = np.concatenate((speed_n, np.zeros(size - speed_n.size)))
             speed_sum += np.bincount(j, weights=v2, minlength=size)
             speed_n += np.bincount(j, minlength=size)
+            prof_raw = max(1, round(PROFILE_PERIOD / dt))
+            jp = (n + np.arange(t.size)) // prof_raw
+            size = int(jp[-1]) + 1
+            if size > prof_n.size:
+                prof_sum = np.concatenate((prof_sum, np.zeros(size - prof_n.size)))
+                prof_n = np.concatenate((prof_n, np.zeros(size - prof_n.size)))
+            prof_sum += np.bincount(jp, weights=v2, minlength=size)
+            prof_n += np.bincount(jp, minlength=size)
             q_prev = q[-1:]
             t_last = float(t[-1])
             n += int(t.size)
@@ -312,10 +332,15 @@ def _identify(task: IdentifyTask,
                              else w.residual_rms.copy()),
         window_speed=win_speed,
         speed=speed,
+        speed_profile=np.sqrt(prof_sum / np.maximum(prof_n, 1.0)),
+        profile_period=prof_raw * float(dt),
         probes=tuple(probe_results),
     )
 
 
+
+#: Bin length of a run's speed profile [s] (RunEstimates.speed_profile).
+PROFILE_PERIOD = 0.1
 
 _STANDARD_FORCE = {"m": "N", "rad": "N m"}
 

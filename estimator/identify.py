@@ -812,7 +812,8 @@ class IdentificationStream:
         not overlap. A shorter step gives overlapping windows, one every `window_step`
         seconds, each over the last ``round(window / window_step)`` steps (`window`
         must be a whole number of steps): the windows' sums are added step by step, so
-        an overlapping window costs no more than a short one. For motion whose
+        an overlapping window costs no more than a short one. A last step cut short by
+        the record's end is left out (every overlapping window is whole). For motion whose
         information comes in bursts (moves between dwells), where a window must span
         several moves but the monitor needs many estimates.
     forgetting_time : float or None
@@ -1245,7 +1246,10 @@ class IdentificationStream:
     def _window_result(self) -> WindowedResult:
         rows = [*self._win_carry, *self._win_rows]
         part = self._win_partial
-        if part is not None and self._window_full_enough(part[2]):
+        # a step cut short by the record's end: kept for non-overlapping windows (at
+        # least half full), not for overlapping ones, whose windows would then hold
+        # less of the motion than the others (a whole cycle, for example)
+        if part is not None and self._window_full_enough(part[2]) and self._blocks == 1:
             rows.append(part[1:])
         return self._windows_from_rows(self._slide(rows))
 

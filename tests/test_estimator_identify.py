@@ -599,10 +599,11 @@ def test_overlapping_windows_are_the_sums_of_their_steps() -> None:
     plain = windows(2500, window=2.0)
     over = windows(2500, window=2.0, window_step=0.5)
     # one window every 0.5 s, each over 2 s: every 4th is a non-overlapping window
-    assert (plain.t_start.size, over.t_start.size) == (6, 21)  # 12 s: 4 * 5 + 1
-    np.testing.assert_allclose(over.theta[::4], plain.theta, rtol=1e-9, atol=1e-9)
+    # 12 s: 4 * 5 + 1 windows, less the one whose last step the record's end cuts short
+    assert (plain.t_start.size, over.t_start.size) == (6, 20)
+    np.testing.assert_allclose(over.theta[::4], plain.theta[:5], rtol=1e-9, atol=1e-9)
     # 2 s of decimated samples (10 ms apart) each; the first starts after the edge margin
-    np.testing.assert_allclose((over.t_end - over.t_start)[1:-1], 1.99, atol=1e-9)
+    np.testing.assert_allclose((over.t_end - over.t_start)[1:], 1.99, atol=1e-9)
     np.testing.assert_allclose(np.diff(over.t_start)[1:], 0.5, atol=1e-9)
     # handed over as they complete (a service's chunks): the same windows, none twice
     st = IdentificationStream(s, dt=0.001, forgetting_time=None, window=2.0, window_step=0.5)
