@@ -64,13 +64,17 @@
    the monitor, for the worst monitored parameter: the baseline mean's error, which
    bounds the smallest change the CUSUM can be designed for. Overlapping windows do
    not change it (m times the estimates, a sqrt(m) times larger long-run std), so it
-   compares windows of any length fairly. The window is the shortest candidate whose
-   resolution is within :data:`RESOLUTION_SLACK` of the best among those that give 20
-   excited estimates of every monitored parameter in the baseline stretch, at most
-   overlapping :data:`MAX_OVERLAP` times: short windows when estimates are steady
+   compares windows of any length fairly. Among the candidates that give 20 excited
+   estimates of every monitored parameter in the baseline stretch (overlapping at most
+   :data:`MAX_OVERLAP` times) and resolve within :data:`RESOLUTION_SLACK` of the best
+   (or better than :data:`RESOLUTION_ENOUGH`), the window is the one needing the least
+   overlap, then the shortest: short windows when estimates are steady
    (they locate an onset finely), long ones where the estimates of short windows
    scatter with the motion (point-to-point moves between dwells: a window must span
-   moves). The windows overlap only where non-overlapping ones give fewer than 20:
+   moves). When the speed profile of the stretch repeats (:func:`repetition_period`),
+   a window of exactly one cycle is a candidate too, with up to :data:`CYCLE_OVERLAP`
+   estimates per cycle: each of its windows holds the same motion. The windows overlap
+   only where non-overlapping ones give fewer than 20:
    one estimate every window / m seconds, m up to :data:`MAX_OVERLAP` the least that
    gives 20 (``settings.chosen.window.step``). When no candidate gives 20 even so, the
    one giving the most is used and health says how much more recording is needed.
@@ -79,7 +83,9 @@
    estimate, the estimate's variance as its weight). The baseline is, unless
    ``[baseline]`` says otherwise, the stretch until every monitored parameter has the
    monitor's 20 excited estimates (its minimum for a noise model: a longer baseline
-   would hide a fault inside it), at most **the first third** of a single recording
+   would hide a fault inside it) and, for a single recording whose motion repeats
+   (:func:`motion_cycle`), one whole cycle of it; at most **the first third** of a
+   single recording
    (or of a history's runs, whole runs). If the first third holds fewer than 20
    excited estimates of some monitored parameter it grows to at most half of the
    data; beyond that the axis is ``not_enough_baseline`` with the
