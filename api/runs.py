@@ -254,21 +254,9 @@ def _identify(task: IdentifyTask,
             # |dq_k|^2 = sum_i ((q_ik - q_i,k-1) / dt)^2, assigned to sample k's window
             prev = q[:1] if q_prev is None else q_prev
             v2 = np.sum(np.diff(np.concatenate((prev, q)), axis=0) ** 2, axis=1) / dt**2
-            j = (n + np.arange(t.size)) // win_raw
-            size = int(j[-1]) + 1
-            if size > speed_n.size:
-                speed_sum = np.concatenate((speed_sum, np.zeros(size - speed_n.size)))
-                speed_n = np.concatenate((speed_n, np.zeros(size - speed_n.size)))
-            speed_sum += np.bincount(j, weights=v2, minlength=size)
-            speed_n += np.bincount(j, minlength=size)
+            speed_sum, speed_n = _add_binned(speed_sum, speed_n, v2, n, win_raw)
             prof_raw = max(1, round(PROFILE_PERIOD / dt))
-            jp = (n + np.arange(t.size)) // prof_raw
-            size = int(jp[-1]) + 1
-            if size > prof_n.size:
-                prof_sum = np.concatenate((prof_sum, np.zeros(size - prof_n.size)))
-                prof_n = np.concatenate((prof_n, np.zeros(size - prof_n.size)))
-            prof_sum += np.bincount(jp, weights=v2, minlength=size)
-            prof_n += np.bincount(jp, minlength=size)
+            prof_sum, prof_n = _add_binned(prof_sum, prof_n, v2, n, prof_raw)
             q_prev = q[-1:]
             t_last = float(t[-1])
             n += int(t.size)
@@ -341,6 +329,19 @@ def _identify(task: IdentifyTask,
 
 #: Bin length of a run's speed profile [s] (RunEstimates.speed_profile).
 PROFILE_PERIOD = 0.1
+
+
+def _add_binned(total: FloatArray, count: FloatArray, values: FloatArray, first: int,
+                width: int) -> tuple[FloatArray, FloatArray]:
+    """Add `values` (samples first, first + 1, ... of the run) to per-bin sums and counts
+    of `width` samples each, growing the arrays as the run goes on."""
+    j = (first + np.arange(values.size)) // width
+    size = int(j[-1]) + 1
+    if size > count.size:
+        total = np.concatenate((total, np.zeros(size - count.size)))
+        count = np.concatenate((count, np.zeros(size - count.size)))
+    return (total + np.bincount(j, weights=values, minlength=size),
+            count + np.bincount(j, minlength=size))
 
 _STANDARD_FORCE = {"m": "N", "rad": "N m"}
 
