@@ -585,7 +585,9 @@ def _choose_window(config: MachineConfig, plan: ModelPlan, sources: Sequence[Rec
         row["motion_cycle"] = cycle is not None and grid[row_k] == cycle
     grid_note = (f"windows from {w_min:.3g} s ({SAMPLES_PER_PARAMETER} samples per "
                  f"parameter) in steps of sqrt(2), at most {MAX_OVERLAP} estimates per "
-                 "window length")
+                 "window length" + (f", and a window of one whole motion cycle ({cycle:.3g} "
+                                    f"s, at most {CYCLE_OVERLAP} estimates per cycle)"
+                                    if cycle is not None else ""))
     # of the windows whose baseline estimates resolve a change about as well as the best
     # (within RESOLUTION_SLACK), the one needing the least overlap (overlapping
     # estimates are correlated: the noise model's persistence is less certain and the

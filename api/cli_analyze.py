@@ -143,9 +143,11 @@ def summary_text(report: object) -> str:
     runs = doc["runs"]
     axes = doc["model"]["axes"]
     window = doc["settings"]["identification"]["window"]
+    step = doc["settings"]["identification"].get("window_step")
+    every = "" if step is None or step == window else f", one every {step:.3g} s"
     lines = [
         f"Analysed {hist['n_runs']} recording(s) of axes {', '.join(axes)}: "
-        f"{hist['n_estimates']} estimates (windows of {window:g} s), ordered "
+        f"{hist['n_estimates']} estimates (windows of {window:g} s{every}), ordered "
         f"{_ORDERING.get(hist['ordering'], hist['ordering'])}.",
     ]
     chosen = doc["settings"].get("chosen") or {}
