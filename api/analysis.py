@@ -802,8 +802,8 @@ def repetition_period(speed: FloatArray, step: float) -> float | None:
     if var <= 0:
         return None
     n = x.size
-    r = np.array([float(np.dot(x[:n - k], x[k:])) / var * n / (n - k)
-                  for k in range(n // 2 + 1)])  # loop over lags (a few hundred)
+    lags = np.arange(n // 2 + 1)
+    r = np.correlate(x, x, mode="full")[n - 1:n + n // 2] / var * n / (n - lags)
     peaks = [k for k in range(2, r.size - 1) if r[k] >= r[k - 1] and r[k] >= r[k + 1]]
     if not peaks:
         return None

@@ -31,20 +31,35 @@ ONSET = 31.0  # [s]
 EARLY = 12.0  # [s], inside the baseline
 
 
-@pytest.fixture(scope="module")
-def recordings(tmp_path_factory) -> dict[str, Path]:
+def _pid_runs(trajectory: object, duration: float, seed: int, faults_per_run: tuple):
+    """Runs of the XY-table with 0.5 N force noise and a 1 um encoder under PID."""
     from api.scenario import ControllerConfig, Scenario, run_scenario
-    from plant.faults import AbruptFault
     from plant.model import xy_table
-    from plant.trajectories import VaryingCircle
 
     plant = xy_table(force_noise_x=0.5, force_noise_y=0.5, encoder_resolution_x=1e-6,
                      encoder_resolution_y=1e-6)
-    scenario = Scenario(plant=plant, trajectory=VaryingCircle(),
-                        controller=ControllerConfig(kind="pid"), duration=60.0, seed=21)
+    scenario = Scenario(plant=plant, trajectory=trajectory,
+                        controller=ControllerConfig(kind="pid"), duration=duration, seed=seed)
+    return run_scenario(scenario, faults_per_run=faults_per_run)
+
+
+def _healthy_circle(path: Path, duration: float, seed: int) -> Path:
+    """A healthy varying-speed circle (no q_ref columns) written to `path`."""
+    from plant.trajectories import VaryingCircle
+
+    s = _pid_runs(VaryingCircle(), duration, seed, ((),)).to_samples(0)
+    write_recording(Samples(t=s.t, q=s.q, f=s.f, axis_names=s.axis_names), path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def recordings(tmp_path_factory) -> dict[str, Path]:
+    from plant.faults import AbruptFault
+    from plant.trajectories import VaryingCircle
+
     faults = ((AbruptFault(axis="x", parameter="coulomb", t_start=ONSET, factor=1.5),), (),
               (AbruptFault(axis="x", parameter="coulomb", t_start=EARLY, factor=1.5),))
-    res = run_scenario(scenario, faults_per_run=faults)
+    res = _pid_runs(VaryingCircle(), 60.0, 21, faults)
     root = tmp_path_factory.mktemp("newuser")
     out = {}
     for k, name in enumerate(("break", "healthy", "early")):
@@ -206,18 +221,7 @@ def test_long_varying_circle_healthy_has_no_alarm(tmp_path) -> None:
     weighted at full weight it raised a viscous-y wear alarm (onset 91.3 s, cleared at
     108 s). With its variance floored by its information (std >= 4 N s/m there): no
     alarm, both axes healthy."""
-    from api.scenario import ControllerConfig, Scenario, run_scenario
-    from plant.model import xy_table
-    from plant.trajectories import VaryingCircle
-
-    plant = xy_table(force_noise_x=0.5, force_noise_y=0.5, encoder_resolution_x=1e-6,
-                     encoder_resolution_y=1e-6)
-    sc = Scenario(plant=plant, trajectory=VaryingCircle(),
-                  controller=ControllerConfig(kind="pid"), duration=120.0, seed=17)
-    s = run_scenario(sc, faults_per_run=((),)).to_samples(0)
-    path = tmp_path / "vc120.parquet"
-    write_recording(Samples(t=s.t, q=s.q, f=s.f, axis_names=s.axis_names), path)
-    r = analyze([path], workers=1)
+    r = analyze([_healthy_circle(tmp_path / "vc120.parquet", 120.0, 17)], workers=1)
     assert r.alarms == ()
     # y's Coulomb estimate swings with the speed: its one-swing baseline resolves only
     # changes above 12.6 N (measured), so y says not_enough_baseline, not healthy
@@ -232,18 +236,7 @@ def test_step_test_not_made_by_one_weak_estimate(tmp_path) -> None:
     the others about 4.4 N. With means, that one value made a "step" of +0.97 N at 3.6 s
     (z = 6.5, persistent at the same speeds): y not_enough_baseline. With medians (and the
     median's sqrt(pi/2) std), both axes are healthy."""
-    from api.scenario import ControllerConfig, Scenario, run_scenario
-    from plant.model import xy_table
-    from plant.trajectories import VaryingCircle
-
-    plant = xy_table(force_noise_x=0.5, force_noise_y=0.5, encoder_resolution_x=1e-6,
-                     encoder_resolution_y=1e-6)
-    sc = Scenario(plant=plant, trajectory=VaryingCircle(),
-                  controller=ControllerConfig(kind="pid"), duration=30.0, seed=13)
-    s = run_scenario(sc, faults_per_run=((),)).to_samples(0)
-    path = tmp_path / "vc30.parquet"
-    write_recording(Samples(t=s.t, q=s.q, f=s.f, axis_names=s.axis_names), path)
-    r = analyze([path], workers=1)
+    r = analyze([_healthy_circle(tmp_path / "vc30.parquet", 30.0, 13)], workers=1)
     assert r.alarms == ()
     assert r.status == {"x": "healthy", "y": "healthy"}
 
@@ -252,16 +245,10 @@ def test_step_test_not_made_by_one_weak_estimate(tmp_path) -> None:
 def dwell_recordings(tmp_path_factory) -> dict[str, Path]:
     """60 s of point-to-point moves with dwells (1 s moves, 0.8 s stops) under a PID
     controller: healthy, and with the Coulomb friction of y up by half at 35 s."""
-    from api.scenario import ControllerConfig, Scenario, run_scenario
     from api.testset import trajectory
     from plant.faults import AbruptFault
-    from plant.model import xy_table
 
-    plant = xy_table(force_noise_x=0.5, force_noise_y=0.5, encoder_resolution_x=1e-6,
-                     encoder_resolution_y=1e-6)
-    scenario = Scenario(plant=plant, trajectory=trajectory("point_to_point"),
-                        controller=ControllerConfig(kind="pid"), duration=60.0, seed=3)
-    res = run_scenario(scenario, faults_per_run=(
+    res = _pid_runs(trajectory("point_to_point"), 60.0, 3, (
         (AbruptFault(axis="y", parameter="coulomb", t_start=35.0, factor=1.5),), ()))
     root = tmp_path_factory.mktemp("dwell")
     out = {}
