@@ -42,9 +42,12 @@ The answer of a recording is
 * else ``healthy``;
 * ``error``: analyze failed on the recording (counted apart, never as an answer).
 
-Alarms are taken in the order of their detection time ``detected_at``. On a faulted
-recording an alarm detected before the true onset is a false alarm; the first alarm
-detected at or after the onset is *the* detection, and it is **right** when its axis,
+Alarms are taken in the order of the time they are announced: ``detected_at`` is the
+time of the estimate that raised the alarm, its window's centre, and the alarm is
+announced when that window closes, half a window later (the closed-loop campaign's
+rule; the reported ``detected_at`` and ``delay`` are the announcement's). On a faulted
+recording an alarm announced before the true onset is a false alarm; the first alarm
+announced at or after the onset is *the* detection, and it is **right** when its axis,
 parameter and kind are the fault's and its onset estimate is within 3 s (break) or
 15 s (wear) of the true onset. Every further alarm is an extra alarm and counts as a
 false alarm (one physical event is one alarm; the other parameters it moved are the
@@ -257,8 +260,8 @@ def _answer(statuses: Mapping[str, str], n_alarms: int) -> str:
 
 
 def score_recording(truth: Mapping[str, object], alarms: Sequence[Mapping[str, object]],
-                    statuses: Mapping[str, str], *, refused: str | None = None
-                    ) -> dict[str, object]:
+                    statuses: Mapping[str, str], *, refused: str | None = None,
+                    lag: float = 0.0) -> dict[str, object]:
     """The results row of one recording (module docstring, "Scoring").
 
     Parameters
@@ -274,6 +277,10 @@ def score_recording(truth: Mapping[str, object], alarms: Sequence[Mapping[str, o
         analyze's message when it refused the recording (too short): the answer is
         ``not_enough_data``; a message starting ``error:`` (analyze failed) gives the
         answer ``error``, counted apart.
+    lag : float
+        Half the report's window [s]: an alarm's ``detected_at`` is the time of the
+        estimate that raised it, its window's centre, and the alarm is announced when
+        that window closes, ``detected_at + lag`` (the closed-loop campaign's rule).
 
     Examples
     --------
@@ -290,7 +297,11 @@ def score_recording(truth: Mapping[str, object], alarms: Sequence[Mapping[str, o
     """
     kind = str(truth["kind"])
     onset = float(truth["onset"]) if kind != "none" else math.nan
-    ordered = sorted(alarms, key=lambda a: float(a.get("detected_at") or math.inf))
+    def announced(a: Mapping[str, object]) -> float:
+        at = a.get("detected_at")
+        return math.inf if at is None else float(at) + lag
+
+    ordered = sorted(alarms, key=announced)
     if refused is None:
         answer = _answer(statuses, len(ordered))
     else:
@@ -310,7 +321,7 @@ def score_recording(truth: Mapping[str, object], alarms: Sequence[Mapping[str, o
         row["false_alarms"] = len(ordered)
         row["clean"] = not ordered
         return row
-    pre = [a for a in ordered if float(a.get("detected_at") or math.inf) < onset]
+    pre = [a for a in ordered if announced(a) < onset]
     post = [a for a in ordered if a not in pre]
     row["pre_onset_alarms"] = len(pre)
     row["extra_alarms"] = max(0, len(post) - 1)
@@ -327,7 +338,7 @@ def score_recording(truth: Mapping[str, object], alarms: Sequence[Mapping[str, o
         "detected": True, "detected_kind": str(det.get("kind")),
         "detected_axis": str(det.get("axis")), "detected_parameter": str(det.get("parameter")),
         "onset_estimate": est, "onset_error": round(error, 6),
-        "detected_at": float(det["detected_at"]), "delay": float(det["detected_at"]) - onset,
+        "detected_at": announced(det), "delay": announced(det) - onset,
         "magnitude": math.nan if det.get("magnitude") is None else float(det["magnitude"]),
         "side_effects": len(det.get("side_effects") or ()),
     })
@@ -364,8 +375,10 @@ def _failure(row: Mapping[str, object]) -> str:
 
 
 # -- running ---------------------------------------------------------------------------------
-def _analyze_file(path: Path, machine_config: Path | None) -> tuple[list, dict, str | None]:
-    """(alarms, statuses, refusal) of analyze on one recording, at its defaults."""
+def _analyze_file(path: Path, machine_config: Path | None
+                  ) -> tuple[list, dict, str | None, float]:
+    """(alarms, statuses, refusal, lag) of analyze on one recording, at its defaults;
+    lag is half the chosen window [s] (:func:`score_recording`)."""
     from .analysis import analyze
 
     try:
@@ -375,12 +388,13 @@ def _analyze_file(path: Path, machine_config: Path | None) -> tuple[list, dict, 
     except ValueError as exc:
         text = str(exc)
         if "long enough" in text or "too short" in text or "not enough" in text:
-            return [], {}, text
-        return [], {}, f"error: {type(exc).__name__}: {text}"
+            return [], {}, text, 0.0
+        return [], {}, f"error: {type(exc).__name__}: {text}", 0.0
     except Exception as exc:  # noqa: BLE001 (one failing recording must not end the campaign)
-        return [], {}, f"error: {type(exc).__name__}: {exc}"
+        return [], {}, f"error: {type(exc).__name__}: {exc}", 0.0
     doc = report.to_json_dict()
-    return list(doc["alarms"]), {a: str(h["status"]) for a, h in doc["health"].items()}, None
+    statuses = {a: str(h["status"]) for a, h in doc["health"].items()}
+    return list(doc["alarms"]), statuses, None, 0.5 * float(report.config.window)
 
 
 def _recording_path(out_dir: Path, case: RecordingCase, fmt: str) -> Path:
@@ -399,8 +413,8 @@ def _analyze_case(case: RecordingCase, out_dir: Path, fmt: str,
                   machine_config: Path | None) -> dict[str, object]:
     """analyze one written recording and score it."""
     path = _recording_path(out_dir, case, fmt)
-    alarms, statuses, refused = _analyze_file(path, machine_config)
-    row = score_recording(case.truth(), alarms, statuses, refused=refused)
+    alarms, statuses, refused, lag = _analyze_file(path, machine_config)
+    row = score_recording(case.truth(), alarms, statuses, refused=refused, lag=lag)
     row["file"] = str(path.relative_to(out_dir))
     row["failure"] = _failure(row)
     row["alarms"] = alarms

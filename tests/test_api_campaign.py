@@ -425,6 +425,13 @@ def test_recording_scoring_right_wrong_and_false_alarms() -> None:
     early = score_recording(_TRUTH, [_rec_alarm(detected_at=25.0, onset=24.0, axis="y"),
                                      _rec_alarm()], {})
     assert early["right"] and not early["clean"] and early["pre_onset_alarms"] == 1
+    # the estimate that raised an alarm is its window's centre; the alarm is announced
+    # when the window closes: a 4-s window centred 1 s before the onset closes after it
+    straddle = _rec_alarm(detected_at=29.0, onset=29.5)
+    assert score_recording(_TRUTH, [straddle], {})["pre_onset_alarms"] == 1
+    closed = score_recording(_TRUTH, [straddle], {}, lag=2.0)
+    assert closed["pre_onset_alarms"] == 0 and closed["right"]
+    assert closed["detected_at"] == pytest.approx(31.0) and closed["delay"] == pytest.approx(1.0)
     # a second alarm on the faulted parameter is an extra, false alarm
     again = score_recording(_TRUTH, [_rec_alarm(), _rec_alarm(detected_at=58.0, onset=50.0)], {})
     assert (again["extra_alarms"], again["false_alarms"], again["clean"]) == (1, 1, False)
