@@ -44,7 +44,11 @@
    if every run is). Runs are identified in parallel: worker processes on the local
    cores by default (``workers``), or tasks on a Dask distributed cluster
    (``scheduler``); the result does not depend on either (each run's arithmetic is the
-   same wherever it runs, and results are put in history order).
+   same wherever it runs, and results are put in history order). Samples at which an
+   axis rests (slower than ``[filters] rest_speed``, by default 3 v_eps: dwells, stops)
+   are left out of that axis's fit: friction at rest is set-valued, the force the
+   controller holds there is no function of the state, and on point-to-point motion
+   it dominated the windowed estimates' scatter.
 
    Excitation: every estimate's excitation is relative to the motion of the first
    run, its first ``reference_duration`` seconds (default 300 s): the reference
@@ -102,7 +106,7 @@
    (``baseline_needed``, ``recording_needed`` [s], ``reason``), also when the
    baseline's own step test finds a persistent change inside it (a fault in the
    baseline, :func:`baseline_steadiness`), and when the baseline resolves only changes
-   of more than :data:`RESOLUTION_FACTOR` smallest changes of a parameter (a doubling,
+   of more than :data:`RESOLUTION_FACTOR` smallest changes of a parameter (half its value,
    at the default 10 %: ``unresolved`` = {parameter: detectable_change, min_change,
    baseline_factor}; no alarm then does not mean healthy); ``not_excited`` (``not_excited`` =
    {parameter: since}) when the latest trusted estimate is older than
@@ -949,7 +953,7 @@ STALE_WINDOWS = 3
 #: shorter baseline makes the CUSUM's design resolution limited (:mod:`monitor.cusum`):
 #: then "no alarm" says nothing about such a change, and the axis is
 #: ``not_enough_baseline`` with the change it can resolve, not healthy.
-RESOLUTION_FACTOR = 10.0
+RESOLUTION_FACTOR = 5.0
 #: ... and after at least this share of the baseline stretch.
 STALE_BASELINE_SHARE = 0.25
 #: Mechanisms read from these recording formats are serial arms (their SOURCE.md): the

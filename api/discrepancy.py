@@ -117,8 +117,6 @@ MAX_BLOCKS = 8
 MIN_BLOCKS = 4
 #: Least fraction of moving samples for an axis to be explained.
 MIN_MOVING = 0.25
-#: Samples whose filter window holds a speed below this times v_eps are left out.
-REST_SPEED_FACTOR = 3.0
 #: Settings of a long grid kept by the screen for the cross-validated search.
 SCREEN_KEEP = 40
 #: Candidates whose columns depend on the current model's coefficients.
@@ -798,7 +796,7 @@ def explain(
                f"{MIN_BLOCK_SAMPLES} samples; need at least {MIN_BLOCKS} (record longer, "
                "give several recordings, or lower [filters] decimation)")
         raise ValueError(msg)
-    v_rest = REST_SPEED_FACTOR * spec.structure.v_eps
+    v_rest = filters.rest_speed_for(spec.structure.v_eps)  # the identification's rule
     blocks = make_blocks(fit, k, [r.moving(v_rest) for r in fit])
     share = (blocks.weight * (blocks.label >= 0)[:, None]).mean(axis=0)
     slow = [names[i] for i in np.flatnonzero(share < MIN_MOVING)]

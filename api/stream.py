@@ -74,7 +74,7 @@ from .model_check import check_model
 from .store import Store, alarms, estimates, machines
 
 #: Layout of the pickled identification state (bump when IdentificationStream changes).
-STREAM_STATE_VERSION = 2
+STREAM_STATE_VERSION = 3
 _RETRIES = 50
 #: Windows after the baseline kept for analyze's gating (the baseline's step test reads
 #: the level after the baseline on them; the operating range's share): the state is

@@ -104,6 +104,25 @@ def derivatives(q: FloatArray, sos: FloatArray, dt: float) -> tuple[FloatArray, 
     return q_f, dq, ddq
 
 
+def moving_outputs(dq: FloatArray, v_rest: float, decimation: int, n_out: int,
+                   fraction: float) -> np.ndarray:
+    """Outputs of each axis whose FIR window holds at most `fraction` samples slower
+    than `v_rest`, shape (n_out, n_dof), bool.
+
+    `dq` (velocity [m/s or rad/s], shape (n, n_dof)) spans the FIR's inputs as in
+    :func:`fir_at_outputs`. At rest friction is set-valued (any force up to the
+    breakaway level holds the axis), so no function of the state predicts the force
+    there; a reversal at speed passes the slow band in milliseconds and stays.
+    ``v_rest <= 0``: every output moves.
+    """
+    if v_rest <= 0:
+        return np.ones((n_out, dq.shape[1]), dtype=bool)
+    half = fir_half_length(decimation)
+    box = np.full(2 * half + 1, 1.0 / (2 * half + 1))
+    near = fir_at_outputs((np.abs(dq) < v_rest).astype(np.float64), box, decimation, n_out)
+    return near <= fraction
+
+
 def fir_at_outputs(x: FloatArray, taps: FloatArray, decimation: int, n_out: int) -> FloatArray:
     """Zero-phase FIR output at every `decimation`-th sample, shape (n_out, ...).
 

@@ -140,17 +140,16 @@ class PreparedRecord:
     def moving(self, v_rest: float, fraction: float = 0.05) -> np.ndarray:
         """Outputs of each axis whose FIR window is at most `fraction` slower than `v_rest`.
 
-        At rest friction is set-valued (any force up to the breakaway level holds the
-        axis), so no function of the state predicts the force there; the analysis
-        leaves samples near rests out (a reversal at speed passes the slow band in
-        milliseconds and stays). Shape (n_out, n_dof), bool.
+        The identification's rule (:attr:`estimator.identify.FilterSettings.rest_speed`):
+        at rest friction is set-valued, so the analysis leaves samples near rests out.
+        Stricter by default than the identification's share (REST_FRACTION, 25 %): the
+        residual analysis looks for effects near rests (Stribeck, backlash) and must not
+        read the set-valued force at rest as one of them. Shape (n_out, n_dof), bool.
         """
-        slow = (np.abs(self.dq) < v_rest).astype(np.float64)
         c = (len(self.taps) - 1) // 2
-        window = np.full(2 * c + 1, 1.0 / (2 * c + 1))
         lo, hi = int(self.index[0]) - c, int(self.index[-1]) + c + 1
-        near = _filters.fir_at_outputs(slow[lo:hi], window, self.decimation, self.n_out)
-        return near <= fraction
+        return _filters.moving_outputs(self.dq[lo:hi], v_rest, self.decimation, self.n_out,
+                                       fraction)
 
 
 def prepare(

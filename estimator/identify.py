@@ -120,6 +120,14 @@ _DEFAULT_CHUNK = 2**17
 
 
 # -- settings ------------------------------------------------------------------------
+#: Default rest speed, in the model's smooth-sign widths v_eps (FilterSettings.rest_speed).
+REST_SPEED_FACTOR = 3.0
+#: A fitted sample is at rest when more than this share of its FIR window is slower
+#: (50 ms of the 0.2-s window at 1 kHz: a reversal passes the slow band in a few ms and
+#: stays; 5 % left out 38 % of a multi-sine's samples around slow reversals, measured).
+REST_FRACTION = 0.25
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class FilterSettings:
     """How velocity and acceleration are derived and how f and Y are filtered.
@@ -142,6 +150,15 @@ class FilterSettings:
         it is logged; True aligns it with the motion by using (f_{k-1} + f_k) / 2.
         Default False (the published IDIM-LS recipe). Without it, a viscous
         estimate is biased by about -M (dt / 2) w^2 at motion frequency w.
+    rest_speed : float or None
+        An axis's fitted sample is left out of that axis's fit when more than
+        REST_FRACTION (25 %) of its FIR window moves slower than this [m/s or rad/s]:
+        at rest friction is set-valued (any force up to the breakaway level holds
+        the axis), so no function of the state predicts the force there, and the
+        dwells of point-to-point motion would dominate the residual. None (default):
+        REST_SPEED_FACTOR (3) times the model's smooth-sign width v_eps, where its sign
+        has reached 0.995; 0: every sample is fitted. ``explain`` uses the same rest
+        speed, with a stricter share (5 %).
 
     Examples
     --------
@@ -157,6 +174,7 @@ class FilterSettings:
     decimation: int = 10
     parallel_cutoff: float = 0.8
     zero_order_hold: bool = False
+    rest_speed: float | None = None
 
     def __post_init__(self) -> None:
         if self.cutoff is not None and not (math.isfinite(self.cutoff) and self.cutoff > 0):
@@ -185,6 +203,19 @@ class FilterSettings:
         if not isinstance(self.zero_order_hold, bool):
             msg = f"zero_order_hold must be a bool, got {self.zero_order_hold!r}"
             raise TypeError(msg)
+        r = self.rest_speed
+        if r is not None and (isinstance(r, bool) or not isinstance(r, int | float)
+                              or not (math.isfinite(r) and r >= 0)):
+            msg = f"rest_speed must be >= 0 [m/s or rad/s] or None, got {r!r}"
+            raise ValueError(msg)
+
+    def rest_speed_for(self, v_eps: float) -> float:
+        """The rest speed [m/s or rad/s] for a model of smooth-sign width `v_eps`.
+
+        >>> FilterSettings().rest_speed_for(1e-3), FilterSettings(rest_speed=0).rest_speed_for(1e-3)
+        (0.003, 0.0)
+        """
+        return float(REST_SPEED_FACTOR * v_eps if self.rest_speed is None else self.rest_speed)
 
     def position_cutoff(self, dt: float) -> float:
         """The Butterworth cutoff [Hz] used at sampling period `dt` [s]; refuses a
@@ -620,6 +651,9 @@ class RegressionData:
         Filtered regressor.
     f : ndarray, shape (n, n_dof)
         Filtered force [N or N m].
+    moving : ndarray of bool, shape (n, n_dof)
+        Where the axis moves (:attr:`FilterSettings.rest_speed`); elsewhere its rows
+        of y and f are zero, left out of its fit.
 
     See :func:`regression_data` for an example.
     """
@@ -628,12 +662,14 @@ class RegressionData:
     t: FloatArray
     y: FloatArray
     f: FloatArray
+    moving: np.ndarray
 
     def __post_init__(self) -> None:
         n = np.shape(self.y)[0]
         _own(self, "t", (n,))
         _own(self, "y", (n, *np.shape(self.y)[1:]))
         _own(self, "f", (n, np.shape(self.y)[1]))
+        _own(self, "moving", (n, np.shape(self.y)[1]), dtype=bool)
 
 
 # -- sufficient statistics -----------------------------------------------------------
@@ -642,7 +678,9 @@ class _Layout:
 
     Per axis i with active columns A_i (p_i of them) a row of Z holds
     [R_i = x x^T (p_i^2) | r_i = x f (p_i) | F_i = f^2 | Q_i = x x_prev^T (p_i^2) |
-    H_i = x f_prev + x_prev f (p_i) | G_i = f f_prev], x = Y_k[i, A_i], f = f_k[i].
+    H_i = x f_prev + x_prev f (p_i) | G_i = f f_prev | m_i], x = Y_k[i, A_i], f = f_k[i],
+    m_i = 1 where axis i moves (FilterSettings.rest_speed), else 0 with x = f = 0: the
+    axis's own count of fitted samples.
     """
 
     def __init__(self, spec: RegressorSpec) -> None:
@@ -655,7 +693,7 @@ class _Layout:
             k = len(c)
             self.x_slices.append(slice(xo, xo + k))
             xo += k
-            sizes = (k * k, k, 1, k * k, k, 1)
+            sizes = (k * k, k, 1, k * k, k, 1, 1)
             offs = np.cumsum((zo, *sizes))
             self.blocks.append(
                 tuple(slice(int(a), int(b)) for a, b in zip(offs[:-1], offs[1:], strict=True))
@@ -665,12 +703,13 @@ class _Layout:
         self.width = zo
 
     def rows(
-        self, x: FloatArray, x_prev: FloatArray, lag_valid: FloatArray
+        self, x: FloatArray, x_prev: FloatArray, lag_valid: FloatArray, moving: FloatArray
     ) -> tuple[FloatArray, FloatArray]:
         """Z (n, width) and the per-sample column squares (n, p) from packed samples.
 
-        x, x_prev : (n, n_x + n_dof) packed [Y columns per axis | f per axis];
-        lag_valid : (n,) 1 where x_prev is a real previous sample, else 0.
+        x, x_prev : (n, n_x + n_dof) packed [Y columns per axis | f per axis], zero on
+        an axis at rest; lag_valid : (n,) 1 where x_prev is a real previous sample,
+        else 0; moving : (n, n_dof) 1 where the axis moves, else 0.
         """
         n = x.shape[0]
         z = np.empty((n, self.width))
@@ -685,6 +724,7 @@ class _Layout:
             z[:, blk[3]] = (xi[:, :, None] * xp[:, None, :]).reshape(n, k * k)
             z[:, blk[4]] = xi * fp[:, None] + xp * fi[:, None]
             z[:, blk[5]] = (fi * fp)[:, None]
+            z[:, blk[6]] = moving[:, i : i + 1]
             diag[:, c] += xi * xi
         return z, diag
 
@@ -703,6 +743,9 @@ class _Layout:
         self, s: FloatArray, w: FloatArray, w2: FloatArray, *, full: bool
     ) -> dict[str, FloatArray]:
         """Estimates from statistics s (..., width) with weight sums W, sum a^2j (...).
+
+        An axis's own weight is its m_i sum (its samples at rest left out); its sum of
+        squared weights is taken as W2 in the same proportion.
 
         Returns theta (..., p), cov (..., p, p) or var (..., p), rms, rel_axis
         (..., n_dof), rel (...), inflation (..., n_dof), r_mat (..., p, p).
@@ -728,14 +771,16 @@ class _Layout:
             lag = lag + np.einsum("...j,...jk,...k->...", th, qi, th)
             rho = np.clip(lag / np.where(rss > 0, rss, 1.0), 0.0, _RHO_MAX)
             kappa = (1.0 + rho) / (1.0 - rho)
-            enough = n_eff > k
-            dof = np.where(enough, w * (1.0 - k / np.where(enough, n_eff, 2.0 * k)), 1.0)
+            w_i = s[..., blk[6]][..., 0]
+            n_eff_i = n_eff * w_i / w
+            enough = n_eff_i > k
+            dof = np.where(enough, w_i * (1.0 - k / np.where(enough, n_eff_i, 2.0 * k)), 1.0)
             sigma2 = rss / dof
             b[..., c[:, None], c[None, :]] += (kappa * sigma2)[..., None, None] * ri
             bad[..., c] |= ~enough[..., None]
             rss_all = rss_all + rss
             f2_all = f2_all + f2
-            rms.append(np.sqrt(rss / w))
+            rms.append(np.sqrt(rss / np.where(w_i > 0, w_i, 1.0)))
             rel_axis.append(np.sqrt(rss / np.where(f2 > 0, f2, 1.0)) * (f2 > 0))
             infl.append(kappa)
         scale = (w2 / w)[..., None, None]
@@ -918,6 +963,7 @@ class IdentificationStream:
         self._edge = self._c + 2 + _filters.settle_length(sos, _EDGE_TOLERANCE)
         self._overlap = self._c + 2 + _filters.settle_length(sos, _OVERLAP_TOLERANCE)
         self._layout = _Layout(self.spec)
+        self._v_rest = self.filters.rest_speed_for(self.spec.structure.v_eps)
         self._keep_data = False
         # raw buffer
         n_dof = self.spec.n_dof
@@ -940,7 +986,7 @@ class IdentificationStream:
         self._win_rows: list[tuple[FloatArray, int, float, float, FloatArray]] = []
         self._traj_zi = np.zeros((1, self._layout.width))
         self._traj_parts: list[dict[str, FloatArray]] = []
-        self._data_parts: list[tuple[FloatArray, FloatArray]] = []
+        self._data_parts: list[tuple[FloatArray, FloatArray, np.ndarray]] = []
 
     # -- input -----------------------------------------------------------------------
     def update(self, t: FloatArray, q: FloatArray, f: FloatArray) -> None:
@@ -1035,8 +1081,13 @@ class IdentificationStream:
             f = 0.5 * (f + self._buf_f[n_first - self._c - 1 - bs : n_last + self._c - bs])
         packed.append(f)
         x = _filters.fir_at_outputs(np.concatenate(packed, axis=1), self._taps, d, n_out)
+        moving = _filters.moving_outputs(dq[a:b], self._v_rest, d, n_out, REST_FRACTION)
+        lay = self._layout
+        for i, xs in enumerate(lay.x_slices):  # an axis at rest: out of its own fit
+            x[:, xs] *= moving[:, i : i + 1]
+            x[:, lay.n_x + i] *= moving[:, i]
         t_out = self._buf_t[n_first - bs : n_last + 1 - bs : d]
-        self._consume(t_out, x)
+        self._consume(t_out, x, moving.astype(np.float64))
         self._next_out = n_last + d
         keep = max(0, self._next_out - self._overlap)
         if keep > bs:
@@ -1046,8 +1097,9 @@ class IdentificationStream:
             self._buf_f = self._buf_f[cut:].copy()
             self._buf_start = keep
 
-    def _consume(self, t_out: FloatArray, x: FloatArray) -> None:
-        """Add the prepared samples x (n, n_x + n_dof) at times t_out to every estimate."""
+    def _consume(self, t_out: FloatArray, x: FloatArray, moving: FloatArray) -> None:
+        """Add the prepared samples x (n, n_x + n_dof) at times t_out to every estimate
+        (moving (n, n_dof): 1 where the axis moves, its x and f are zero elsewhere)."""
         n = t_out.shape[0]
         lay = self._layout
         g = self._k + np.arange(n)
@@ -1059,7 +1111,7 @@ class IdentificationStream:
             lag_valid[0] = 0.0
         else:
             x_prev[0] = self._prev_x
-        z, diag = lay.rows(x, x_prev, lag_valid)
+        z, diag = lay.rows(x, x_prev, lag_valid, moving)
         cum_diag = self._cum_diag + np.cumsum(diag, axis=0)
         self._sum += z.sum(axis=0)
         if self._t_first_out is None:
@@ -1070,7 +1122,7 @@ class IdentificationStream:
         if self.forgetting_time is not None:
             self._add_trajectory(g, t_out, z, cum_diag)
         if self._keep_data:
-            self._data_parts.append((t_out.copy(), x.copy()))
+            self._data_parts.append((t_out.copy(), x.copy(), moving > 0))
         self._cum_diag = cum_diag[-1]
         self._prev_x = x[-1].copy()
         self._k += n
@@ -1315,7 +1367,9 @@ class IdentificationStream:
         y = np.zeros((t.shape[0], self.spec.n_dof, self.spec.n_params))
         for i, (c, xs) in enumerate(zip(lay.cols, lay.x_slices, strict=True)):
             y[:, i, c] = x[:, xs]
-        return RegressionData(labels=self.spec.param_labels, t=t, y=y, f=x[:, lay.n_x :])
+        moving = np.concatenate([d[2] for d in self._data_parts])
+        return RegressionData(labels=self.spec.param_labels, t=t, y=y, f=x[:, lay.n_x :],
+                              moving=moving)
 
 
 # -- one-call functions --------------------------------------------------------------

@@ -335,6 +335,7 @@ def test_config_defaults_and_keys(tmp_path) -> None:
         "[causes.coulomb.up]\npart = 'linear guide'\ncauses = ['damaged carriage']\n"
     )
     c = load_machine_config(path)
+    assert c.filters.rest_speed is None  # 3 v_eps of the model
     assert c.window == 1.0 and c.baseline_fraction == 0.3 and c.baseline_min_samples == 10
     assert c.model.fitted_parameters == ("inertia", "coulomb", "viscous", "periodic")
     assert c.monitor.false_alarm_hours == 1000.0 and c.monitor.sample_period is None
@@ -358,6 +359,7 @@ def test_config_defaults_and_keys(tmp_path) -> None:
         ("[model]\nv_eps = -1.0\n", r"\[model\] v_eps must be > 0 \[m/s or rad/s\]"),
         ("[model]\nterms = ['stiction']\n", r"\[model\] terms: unknown term 'stiction'"),
         ("[filters]\ndecimation = 0\n", r"\[filters\] decimation must be an integer >= 1"),
+        ("[filters]\nrest_speed = -0.001\n", r"m\.toml: \[filters\] rest_speed must be >= 0"),
         ("[identification]\nwindow = 0.0\n", r"\[identification\] window must be > 0 \[s\]"),
         ("[identification]\nwindw = 1.0\n", r"\[identification\] unknown key\(s\) \['windw'\]"),
         ("[baseline]\nfraction = 1.5\n", r"\[baseline\] baseline_fraction must be in \(0, 1\)"),

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from api.analysis import analyze
+from api.analysis import RESOLUTION_FACTOR, analyze
 from plant.recording import Samples, write_recording
 
 ONSET = 31.0  # [s]
@@ -106,14 +106,16 @@ def test_new_user_healthy_recording_is_healthy(recordings) -> None:
     # the baseline holds one whole speed swing (20 s, the speed's autocorrelation), over
     # which y's Coulomb estimate swings with the speed (the fitted model is approximate):
     # its noise model is persistent, and the baseline resolves only changes of 9 N on a
-    # level of 4 N (measured 8.99 N, 22 smallest changes): no alarm is not "healthy"
+    # level of 4 N (measured 8.99 N, 22 smallest changes; viscous 7.02 N s/m, 5.05 of
+    # its smallest changes, over RESOLUTION_FACTOR 5): no alarm is not "healthy"
     assert r.status == {"x": "healthy", "y": "not_enough_baseline"}
     assert 18.0 < r.chosen["baseline"]["duration"] <= 20.0  # measured 19.1 s
     cycle = re.search(r"repeats every ([\d.]+) s", r.chosen["baseline"]["reason"])
     assert cycle is not None and 19.0 < float(cycle.group(1)) < 21.0  # the 20-s swing
     y = r.health["y"]["unresolved"]
-    assert set(y) == {"coulomb"}
+    assert "coulomb" in y and set(y) <= {"coulomb", "viscous"}
     assert y["coulomb"]["detectable_change"] > 10.0 * y["coulomb"]["min_change"]
+    assert all(u["detectable_change"] > RESOLUTION_FACTOR * u["min_change"] for u in y.values())
     # the last window of the file is not excited: the last trusted status stands
     for h in r.health.values():
         assert 59.0 - r.config.window <= h["t_trusted"] <= 60.0
@@ -130,7 +132,7 @@ def test_fault_inside_the_baseline_is_said_not_hidden(recordings) -> None:
     assert abs(change["at"] - EARLY) < 3.0  # measured 14.1 s (the split's median)
     assert "not steady" in x["reason"] and x["baseline_needed"] > 0
     assert r.status["y"] == "not_enough_baseline"  # as on the healthy twin: unresolved
-    assert set(r.health["y"]["unresolved"]) == {"coulomb"}
+    assert "coulomb" in r.health["y"]["unresolved"]
 
 
 @pytest.mark.slow
@@ -226,7 +228,7 @@ def test_long_varying_circle_healthy_has_no_alarm(tmp_path) -> None:
     # y's Coulomb estimate swings with the speed: its one-swing baseline resolves only
     # changes above 12.6 N (measured), so y says not_enough_baseline, not healthy
     assert r.status == {"x": "healthy", "y": "not_enough_baseline"}
-    assert set(r.health["y"]["unresolved"]) == {"coulomb"}
+    assert "coulomb" in r.health["y"]["unresolved"]
 
 
 @pytest.mark.slow
@@ -269,18 +271,19 @@ def test_dwell_motion_overlaps_windows_and_says_what_it_cannot_resolve(dwell_rec
         # first third: one estimate every half window
         assert window["step"] == pytest.approx(window["value"] / 2)
         assert "overlapping" in window["reason"]
-        assert r.chosen["baseline"]["duration"] < 20.0  # measured 16.5 s
-        assert r.status["x"] == "healthy"
-        # y's windowed estimates scatter with the moves they hold: the baseline resolves
-        # only changes of about 10.5 N on a Coulomb level of 3.9 N (measured), so no
-        # alarm says nothing about the +2 N break: not healthy, and no wrong alarm
+        assert r.chosen["baseline"]["duration"] < 20.0  # measured 14.0 and 14.6 s
+        # the windowed estimates scatter with the moves they hold: the baseline resolves
+        # only changes of 5.9 N (break) and 13.4 N (healthy) on y's Coulomb level of
+        # 3.7 N, x's only 17 N and 9.9 N on 8.5 N (measured), so no alarm says nothing
+        # about the +1.9 N break: not healthy, and no wrong alarm
         assert r.alarms == ()
-        y = r.health["y"]
-        assert y["status"] == "not_enough_baseline"
-        coulomb = y["unresolved"]["coulomb"]
-        assert coulomb["detectable_change"] > 10.0 * coulomb["min_change"]
-        assert "no alarm does not mean healthy" in y["reason"]
-        assert y["baseline_needed"] > 0
+        for axis in ("x", "y"):
+            h = r.health[axis]
+            assert h["status"] == "not_enough_baseline"
+            coulomb = h["unresolved"]["coulomb"]
+            assert coulomb["detectable_change"] > 2.0 * RESOLUTION_FACTOR * coulomb["min_change"]
+            assert "no alarm does not mean healthy" in h["reason"]
+            assert h["baseline_needed"] > 0
 
 
 def test_window_step_needs_a_window_it_divides() -> None:

@@ -103,7 +103,12 @@ def test_serial_arms_are_not_modelled_and_raise_no_alarm(name) -> None:
 
 def test_emps_gets_a_decision() -> None:
     r = analyze([_real("emps")], workers=1)
-    # measured: healthy, window 1.2 s, batch fits e = 0.076
-    assert r.status == {"x": "healthy"} and r.alarms == ()
+    # measured: window 0.3 s, batch fits e = 0.076; the 24-s baseline (the first record)
+    # resolves viscous changes above 133 N s/m only, 7 smallest changes (over
+    # RESOLUTION_FACTOR 5): no alarm, and the true status says how much more is needed
+    assert r.status == {"x": "not_enough_baseline"} and r.alarms == ()
+    x = r.health["x"]
+    assert set(x["unresolved"]) == {"viscous"}
+    assert 1.2 < x["unresolved"]["viscous"]["baseline_factor"] < 4.0  # measured 1.92
     assert r.health["x"]["model_check"]["fits"] is True
     assert r.health["x"]["t_trusted"] is not None

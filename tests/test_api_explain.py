@@ -150,8 +150,17 @@ def test_prepared_columns_equal_the_identification_regressor(concealed) -> None:
     ref = regression_data(s.t, s.q, s.f, spec)
     y = rec.filtered(spec.columns(rec.q, rec.dq, rec.ddq))
     np.testing.assert_allclose(rec.t_out, ref.t, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(y, ref.y, rtol=1e-9, atol=1e-9 * np.abs(ref.y).max())
-    np.testing.assert_allclose(rec.f_out, ref.f, rtol=1e-9, atol=1e-9 * np.abs(ref.f).max())
+    # the identification leaves an axis's samples at rest out (zero rows), by the rule
+    # explain applies with its own share
+    from estimator.identify import REST_FRACTION
+
+    moving = rec.moving(FilterSettings().rest_speed_for(spec.structure.v_eps), REST_FRACTION)
+    np.testing.assert_array_equal(ref.moving, moving)
+    assert 0.5 < moving.mean() < 1.0  # the PID record rests at its reversals
+    np.testing.assert_allclose(y * moving[..., None], ref.y, rtol=1e-9,
+                               atol=1e-9 * np.abs(ref.y).max())
+    np.testing.assert_allclose(rec.f_out * moving, ref.f, rtol=1e-9,
+                               atol=1e-9 * np.abs(ref.f).max())
 
 
 @pytest.mark.slow

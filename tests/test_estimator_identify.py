@@ -98,7 +98,12 @@ def test_batch_equals_least_squares_on_the_prepared_samples(record) -> None:
     np.testing.assert_allclose(
         res.relative_error, np.linalg.norm(e) / np.linalg.norm(data.f), rtol=1e-7
     )
-    np.testing.assert_allclose(res.residual_rms, np.sqrt(np.mean(e**2, axis=0)), rtol=1e-7)
+    # an axis at rest is out of its own fit: its rows are zero, and its RMS counts the rest
+    assert data.moving.shape == data.f.shape
+    assert np.all(e[~data.moving] == 0.0)
+    np.testing.assert_allclose(res.residual_rms,
+                               np.sqrt(np.sum(e**2, axis=0) / data.moving.sum(axis=0)),
+                               rtol=1e-7)
     # covariance: per axis kappa sigma^2 (Y^T Y)^-1 (the axes are decoupled here)
     for i, axis in enumerate(("x", "y")):
         cols = [res.labels.index(f"{n}_{axis}") for n in NAMES]
@@ -106,7 +111,8 @@ def test_batch_equals_least_squares_on_the_prepared_samples(record) -> None:
         ei = e[:, i]
         rho = np.clip(np.sum(ei[1:] * ei[:-1]) / np.sum(ei**2), 0.0, 0.99)
         kappa = (1 + rho) / (1 - rho)
-        cov = kappa * np.sum(ei**2) / (len(ei) - 6) * np.linalg.inv(yi.T @ yi)
+        n_i = int(data.moving[:, i].sum())  # the axis's own fitted samples
+        cov = kappa * np.sum(ei**2) / (n_i - 6) * np.linalg.inv(yi.T @ yi)
         np.testing.assert_allclose(res.covariance[np.ix_(cols, cols)], cov, rtol=1e-6)
         np.testing.assert_allclose(res.inflation[i], kappa, rtol=1e-7)  # RSS from sums
     assert res.t_start == pytest.approx(t[0] + FilterSettings().edge_margin(1e-3))
@@ -621,3 +627,58 @@ def test_window_step_must_divide_the_window() -> None:
         IdentificationStream(s, dt=0.001, window=1.0, window_step=0.3)
     with pytest.raises(ValueError, match="window_step must be > 0"):
         IdentificationStream(s, dt=0.001, window=1.0, window_step=-0.5)
+
+
+def _moves_with_rests(seed: int = 0, n_moves: int = 16, move: float = 1.0,
+                      dwell: float = 0.8, dt: float = 1e-3):
+    """Point-to-point moves (1 s, cycloidal) with 0.8-s rests, 1 axis; at each rest the
+    controller holds a force of 1-6 N in the direction of the move just made (friction
+    at rest balances it: any force below breakaway holds the axis)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(round(n_moves * (move + dwell) / dt)) * dt
+    q, dq, ddq, held = (np.zeros_like(t) for _ in range(4))
+    pos = 0.0
+    for k in range(n_moves):
+        t0 = k * (move + dwell)
+        d = rng.uniform(0.05, 0.3) * (1 if k % 2 == 0 else -1)
+        m = (t >= t0) & (t < t0 + move)
+        u = (t[m] - t0) / move
+        q[m] = pos + d * (u - np.sin(2 * np.pi * u) / (2 * np.pi))
+        dq[m] = d / move * (1 - np.cos(2 * np.pi * u))
+        ddq[m] = d / move**2 * 2 * np.pi * np.sin(2 * np.pi * u)
+        pos += d
+        rest = (t >= t0 + move) & (t < t0 + move + dwell)
+        q[rest] = pos
+        held[rest] = np.sign(d) * rng.uniform(1.0, 6.0)
+    return t, q[:, None], dq[:, None], ddq[:, None], held[:, None]
+
+
+def test_samples_at_rest_are_left_out_of_the_fit() -> None:
+    """Measured (seeds 0-3): with the rests left out (the default, 3 v_eps) the relative
+    force error is 0.48-0.55 % and the Coulomb std 0.013-0.014 N; fitting the rests too
+    (rest_speed = 0) gives 30-36 % and 3.4-3.6 N: the held force is no function of the
+    state. 47 % of the fitted samples move (1 s moves of 1.8 s, less their slow ends)."""
+    t, q, dq, ddq, held = _moves_with_rests()
+    theta = np.array([4.0, 5.0, 0.0, 20.0])
+    f = SINGLE.regressor(q, dq, dq, ddq) @ theta + held
+    f = f + np.random.default_rng(1).normal(0.0, 0.2, f.shape)
+    res = identify(t, q, f, SINGLE)
+    assert FilterSettings().rest_speed_for(SINGLE.v_eps) == pytest.approx(3.0 * SINGLE.v_eps)
+    np.testing.assert_allclose(res.theta[[0, 1, 3]], theta[[0, 1, 3]], rtol=0.01)
+    assert res.relative_error < 0.01
+    every = identify(t, q, f, SINGLE, filters=FilterSettings(rest_speed=0.0))
+    assert every.relative_error > 0.2
+    assert every.std[1] > 100.0 * res.std[1]  # measured 240 times
+    moving = regression_data(t, q, f, SINGLE).moving
+    assert 0.4 < moving.mean() < 0.55  # measured 0.469
+    # the axis's own count of fitted samples: its RMS is over the moving samples only,
+    # the white noise through the FIR's band (0.8 of the decimated Nyquist rate):
+    # 0.2 N sqrt(0.8 / 10) = 0.057 N (measured 0.053 N)
+    assert res.residual_rms[0] == pytest.approx(0.2 * math.sqrt(0.8 / 10), rel=0.15)
+
+
+def test_rest_speed_must_be_a_speed() -> None:
+    for bad in (-1.0, math.nan, math.inf, True, "3"):
+        with pytest.raises(ValueError, match="rest_speed must be >= 0"):
+            FilterSettings(rest_speed=bad)
+    assert FilterSettings(rest_speed=0.002).rest_speed_for(1.0) == 0.002
