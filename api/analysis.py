@@ -1105,8 +1105,25 @@ def trusted_health(health: dict, result: object, channels: Sequence[Channel],
                     + f": no alarm does not mean healthy; a baseline about "
                     f"{worst['baseline_factor']:.0f} times as long (or steadier motion, "
                     "windows whose estimates scatter less) is needed")
+        h["parameters"] = _with_detectable_change(h.get("parameters"), result, chans)
         h["status"] = status
         out[axis] = h
+    return out
+
+
+def _with_detectable_change(params: object, result: object,
+                            chans: Sequence[tuple[int, Channel]]) -> object:
+    """Each calibrated parameter's health with the change its CUSUM is designed for,
+    ``detectable_change`` (>= ``min_change``, larger where the baseline resolves less):
+    "healthy" means no change of that size, not "no change at all"."""
+    if not isinstance(params, Mapping) or result is None or result.baseline is None:
+        return params
+    out = {k: dict(v) if isinstance(v, Mapping) else v for k, v in params.items()}
+    for _, ch in chans:
+        if ch.key in result.baseline.keys and isinstance(out.get(ch.parameter), dict):
+            d = result.baseline.channel(ch.key).design
+            out[ch.parameter]["detectable_change"] = float(d.min_change_used)
+            out[ch.parameter]["min_change"] = float(d.min_change)
     return out
 
 

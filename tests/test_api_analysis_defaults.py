@@ -116,6 +116,12 @@ def test_new_user_healthy_recording_is_healthy(recordings) -> None:
     assert "coulomb" in y and set(y) <= {"coulomb", "viscous"}
     assert y["coulomb"]["detectable_change"] > 10.0 * y["coulomb"]["min_change"]
     assert all(u["detectable_change"] > RESOLUTION_FACTOR * u["min_change"] for u in y.values())
+    # "healthy" says what it covers: x's parameters would show a change of at most
+    # RESOLUTION_FACTOR smallest changes (measured 2.6 and 2.5)
+    for name, p in r.health["x"]["parameters"].items():
+        assert p["min_change"] <= p["detectable_change"] <= RESOLUTION_FACTOR * p["min_change"], name
+    assert r.health["y"]["parameters"]["coulomb"]["detectable_change"] == pytest.approx(
+        y["coulomb"]["detectable_change"])
     # the last window of the file is not excited: the last trusted status stands
     for h in r.health.values():
         assert 59.0 - r.config.window <= h["t_trusted"] <= 60.0
