@@ -32,13 +32,17 @@ Data preparation (:class:`FilterSettings`), the IDIM-LS recipe:
 5. The first and last c + 2 + m_edge samples are not used (c = 10 D, the FIR half
    length; m_edge = samples for the Butterworth's slowest pole to fall by 10^3),
    where the filters have no data to average over.
+6. Rests: a fitted sample whose FIR window is more than REST_FRACTION slower than
+   ``rest_speed`` (default 3 v_eps) is left out of its axis's fit (its rows of Y and
+   f are zero, and the axis counts only its moving samples, n_i): friction at rest is
+   set-valued, so the force a controller holds in a dwell is no function of the state.
 
 Estimates (all three from the same prepared samples, in one pass):
 
 * batch least squares over the whole run (:class:`IdentificationResult`):
   theta = (sum Y^T Y)^-1 sum Y^T f, with covariance
   Cov = R^-1 (sum_i kappa_i sigma_i^2 R_i) R^-1, where R = sum Y^T Y, R_i its part
-  from axis i's rows, sigma_i^2 = RSS_i / (n - p_i) the residual variance of axis i
+  from axis i's rows, sigma_i^2 = RSS_i / (n_i - p_i) the residual variance of axis i
   (p_i parameters act on it) and kappa_i = (1 + rho_i) / (1 - rho_i) an inflation
   for the lag-1 autocorrelation rho_i of axis i's residuals (clipped to [0, 0.99]):
   model error leaves slow, correlated residuals that carry fewer independent

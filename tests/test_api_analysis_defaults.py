@@ -119,7 +119,8 @@ def test_new_user_healthy_recording_is_healthy(recordings) -> None:
     # "healthy" says what it covers: x's parameters would show a change of at most
     # RESOLUTION_FACTOR smallest changes (measured 2.6 and 2.5)
     for name, p in r.health["x"]["parameters"].items():
-        assert p["min_change"] <= p["detectable_change"] <= RESOLUTION_FACTOR * p["min_change"], name
+        limit = RESOLUTION_FACTOR * p["min_change"]
+        assert p["min_change"] <= p["detectable_change"] <= limit, name
     assert r.health["y"]["parameters"]["coulomb"]["detectable_change"] == pytest.approx(
         y["coulomb"]["detectable_change"])
     # the last window of the file is not excited: the last trusted status stands
