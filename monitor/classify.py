@@ -97,7 +97,8 @@ class ChangeFit:
         RSS_0 - min(RSS_s, RSS_r): evidence for any change.
     onset, onset_low, onset_high : float
         Change time of the chosen model and its likelihood interval
-        {tau: RSS(tau) - RSS_min <= chi2_{1, confidence}} [s].
+        {tau: RSS(tau) - RSS_min <= chi2_{1, confidence}} [s]; a step between samples
+        k-1 and k spans [t_{k-1}, t_k] (the whole of a gap without samples).
     value_before, value_before_std : float
         Level before the change.
     value_after, value_after_std : float
@@ -286,7 +287,9 @@ def fit_change(
         after = before + float(b1_s[js])
         before_var, after_var = s00, s00 + 2.0 * s01 + s11
         within = rss_s <= rss_s[js] + crit1
-        times = 0.5 * (t[ks - 1] + t[ks])
+        # a step between samples k-1 and k happened anywhere between their times: across
+        # a stretch without samples (a gap in the excitation) the interval spans it
+        times_low, times_high = t[ks - 1], t[ks]
         onset = step_onset
     else:
         span = float(t[-1] - t[ks[jr]])
@@ -294,7 +297,7 @@ def fit_change(
         after = before + slope * span
         before_var, after_var = c00, c00 + 2.0 * span * c01 + span * span * c11
         within = rss_r <= rss_r[jr] + crit1
-        times = t[ks]
+        times_low = times_high = t[ks]
         onset = ramp_onset
     return ChangeFit(
         kind=kind,
@@ -302,8 +305,8 @@ def fit_change(
         distinguishable=abs(lam) >= crit1,
         change_statistic=rss0 - float(min(rss_s[js], rss_r[jr])),
         onset=onset,
-        onset_low=float(times[within].min()),
-        onset_high=float(times[within].max()),
+        onset_low=float(times_low[within].min()),
+        onset_high=float(times_high[within].max()),
         value_before=before,
         value_before_std=math.sqrt(max(before_var, 0.0)),
         value_after=after,

@@ -161,3 +161,22 @@ def test_change_time_is_not_searched_before_earliest() -> None:
     assert fit_change(t, step, ref, earliest=3.0).onset == fit_change(t, step, ref).onset
     # no sample after `earliest`: the whole window is searched
     assert fit_change(t, step, ref, earliest=20.0).onset == fit_change(t, step, ref).onset
+
+
+def test_step_across_a_gap_has_an_onset_interval_spanning_the_gap() -> None:
+    """No sample between 20 s and 38 s (the axis not excited there): a step seen first at
+    38 s happened somewhere in between, and the interval says so instead of the single
+    midpoint the candidate grid alone would give."""
+    ref = Reference(mean=1.0, coefficients=((),), innovation_var=(0.0025,),
+                    n_samples=1000, phi_sum_se=0.0)
+    t = np.concatenate([np.arange(0.0, 20.01, 0.5), np.arange(38.0, 60.01, 0.5)])
+    noise = np.random.default_rng(3).normal(0.0, 0.05, t.size)
+    fit = fit_change(t, 1.0 + 0.5 * (t >= 37.0) + noise, ref)
+    assert str(fit.kind) == "break"
+    assert fit.onset == pytest.approx(29.0)  # the gap's midpoint
+    assert fit.onset_low <= 20.0 and fit.onset_high >= 38.0
+    # regular samples: the interval stays within about one spacing of the step
+    t = np.arange(0.0, 60.01, 0.5)
+    noise = np.random.default_rng(3).normal(0.0, 0.05, t.size)
+    fit = fit_change(t, 1.0 + 0.5 * (t >= 37.0) + noise, ref)
+    assert 36.0 <= fit.onset_low <= fit.onset <= fit.onset_high <= 37.5
