@@ -310,7 +310,8 @@ def score_recording(truth: Mapping[str, object], alarms: Sequence[Mapping[str, o
         **{k: truth[k] for k in truth if k not in ("plant_overrides", "name")},
         "name": truth.get("name", ""), "answer": answer, "refused": refused or "",
         "statuses": ",".join(f"{a}={s}" for a, s in sorted(statuses.items())),
-        "n_alarms": len(ordered), "false_alarms": 0, "pre_onset_alarms": 0, "extra_alarms": 0,
+        "n_alarms": len(ordered), "faulted_axis_status": "", "false_alarms": 0,
+        "pre_onset_alarms": 0, "extra_alarms": 0,
         "detected": False, "detected_kind": "none", "detected_axis": "",
         "detected_parameter": "", "onset_estimate": math.nan, "onset_error": math.nan,
         "detected_at": math.nan, "delay": math.nan, "magnitude": math.nan, "side_effects": 0,
@@ -323,6 +324,8 @@ def score_recording(truth: Mapping[str, object], alarms: Sequence[Mapping[str, o
         return row
     pre = [a for a in ordered if announced(a) < onset]
     post = [a for a in ordered if a not in pre]
+    # the faulted axis itself says healthy (whatever the other axis answers)
+    row["faulted_axis_status"] = str(statuses.get(str(truth["axis"]), ""))
     row["pre_onset_alarms"] = len(pre)
     row["extra_alarms"] = max(0, len(post) - 1)
     row["false_alarms"] = len(pre) + row["extra_alarms"]
@@ -587,6 +590,11 @@ def _shortest(rows: Sequence[Mapping[str, object]], ok: Callable[[Mapping[str, o
     return best
 
 
+def _silent(row: Mapping[str, object]) -> bool:
+    """The faulted axis answered healthy and nothing was detected."""
+    return row.get("faulted_axis_status") == "healthy" and not row["detected"]
+
+
 def _part_summary(rows: Sequence[Mapping[str, object]]) -> dict[str, object]:
     long = [r for r in rows if float(r["duration"]) >= TARGET_DURATION]
     short = [r for r in rows if float(r["duration"]) < TARGET_DURATION]
@@ -629,6 +637,10 @@ def _part_summary(rows: Sequence[Mapping[str, object]]) -> dict[str, object]:
                 1 for r in short if r["answer"] == "alarm" and not r["clean"]),
             "wrong_alarms_any_length": sum(
                 1 for r in rows if r["answer"] == "alarm" and not r["clean"]),
+            # a faulted axis answered "healthy" with no detection: a silent miss, also where
+            # the recording's answer is "not enough data" for the other axis
+            "silent_misses_60": sum(1 for r in long_faults if _silent(r)),
+            "silent_misses_short": sum(1 for r in short if r["kind"] != "none" and _silent(r)),
         },
         "groups": groups,
         "by": by,
@@ -713,8 +725,10 @@ def recordings_summary_text(summary: Mapping[str, object]) -> str:
             f"Targets (>= {c['target_duration']:g} s): right {_pct(t['right_60'])} of "
             f"{t['faulted_60']} faulted (right and no other alarm: {_pct(t['clean_60'])}); "
             f"healthy recordings with an alarm: {t['healthy_with_alarm']} of {t['healthy']}; "
+            f"faulted axis answered healthy (silent miss): {t['silent_misses_60']}; "
             f"recordings < {c['target_duration']:g} s: {t['short_not_enough_data']} of "
-            f"{t['short']} 'not enough data', {t['short_wrong_alarms']} wrong alarm(s).",
+            f"{t['short']} 'not enough data', {t['short_wrong_alarms']} wrong alarm(s), "
+            f"{t['silent_misses_short']} silent miss(es).",
             "",
             f"{'controller trajectory':28s} {'n':>3s} {'det':>5s} {'right':>6s} {'r>=60':>6s} "
             f"{'kind':>5s} {'axis':>5s} {'par':>5s} {'|dt0|':>6s} {'FA/h':>6s} {'nodata':>6s} "

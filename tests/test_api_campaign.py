@@ -459,6 +459,11 @@ def test_recording_answers_healthy_not_enough_data_and_no_model() -> None:
     assert loud["false_alarms"] == 2 and not loud["clean"]
     short = score_recording(_TRUTH, [], {"x": "not_enough_baseline", "y": "healthy"})
     assert short["answer"] == "not_enough_data" and not short["detected"]
+    assert short["faulted_axis_status"] == "not_enough_baseline"
+    # the faulted axis x says healthy: the answer reads "not enough data" (for y), and
+    # the row keeps what x said, so the summary counts it as a silent miss
+    hidden = score_recording(_TRUTH, [], {"x": "healthy", "y": "not_enough_baseline"})
+    assert hidden["answer"] == "not_enough_data" and hidden["faulted_axis_status"] == "healthy"
     refused = score_recording(_TRUTH, [], {}, refused="no recording is long enough")
     assert refused["answer"] == "not_enough_data" and refused["refused"]
     failed = score_recording(_TRUTH, [], {}, refused="error: ValueError: bad file")
@@ -477,17 +482,22 @@ def test_recording_summary_targets_shortest_and_parts() -> None:
         rows.append(score_recording({**healthy, "duration": 90.0, "part": part}, [], {}))
     rows[-1] = score_recording({**healthy, "duration": 90.0, "part": "held_out"},
                                [_rec_alarm()], {})
+    rows[1] = score_recording({**_TRUTH, "duration": 60.0, "part": "tuning"}, [],
+                              {"x": "healthy", "y": "not_enough_baseline"})
     summary = summarize_recordings(rows, RecordingCampaignSpec(quick=True))
     tuning, held = summary["parts"]["tuning"], summary["parts"]["held_out"]
-    assert tuning["targets"]["right_60"] == 1.0 and tuning["targets"]["healthy_with_alarm"] == 0
+    assert tuning["targets"]["right_60"] == 0.5 and tuning["targets"]["healthy_with_alarm"] == 0
+    assert tuning["targets"]["silent_misses_60"] == 1 and held["targets"]["silent_misses_60"] == 0
     assert tuning["targets"]["short_not_enough_data"] == 1
     group = tuning["groups"]["pid_ff mixed"]
-    assert group["shortest_decided"] == 60.0 and group["shortest_right"] == 60.0
+    assert group["shortest_decided"] == 90.0 and group["shortest_right"] == 120.0
+    assert held["groups"]["pid_ff mixed"]["shortest_right"] == 60.0
     assert held["targets"]["healthy_with_alarm"] == 1
     assert held["all"]["false_alarms_per_hour"] == pytest.approx(1 / (90 / 3600))
     text = recordings_summary_text(summary)
     assert "== part tuning: 4 recordings" in text and "== part held_out" in text
     assert "healthy recordings with an alarm: 1 of 1" in text
+    assert "faulted axis answered healthy (silent miss): 1" in text
 
 
 @pytest.mark.parametrize(
