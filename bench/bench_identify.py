@@ -14,6 +14,10 @@ Prints measured figures only (no assertions):
    rows per second, peak resident memory of the analysing process (ru_maxrss,
    interpreter and libraries included) and, from one more run under tracemalloc, the
    peak of the traced allocations.
+3. The cost of leaving samples at rest out of the fit (FilterSettings.rest_speed): CPU
+   time per sample of a stream fed in 1000-sample batches (the service's way; 10 min,
+   2 axes, 0.3-s windows) with the default rest speed and with ``rest_speed = 0``,
+   alternated, medians of `--repeats` each.
 
 Run: ``python bench/bench_identify.py`` (``--hours 0.1`` for a quick look).
 """
@@ -39,6 +43,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from estimator.identify import (  # noqa: E402
+    FilterSettings,
     IdentificationStream,
     RegressorSpec,
     identify,
@@ -161,6 +166,31 @@ def _child(path: Path, chunk_rows: int, traced: bool) -> dict[str, float]:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def rest_cost(repeats: int, minutes: float = 10.0, batch: int = 1000) -> None:
+    """CPU per sample of a batch-fed stream with and without the rest mask (section 3)."""
+    n = round(minutes * 60.0 / DT)
+    t = np.arange(n) * DT
+    q = np.stack([0.1 * np.sin(2 * np.pi * 0.5 * t), 0.1 * np.cos(2 * np.pi * 0.37 * t)], 1)
+    f = np.random.default_rng(0).normal(0.0, 1.0, q.shape)
+    cost: dict[str, list[float]] = {"default (3 v_eps)": [], "rest_speed = 0": []}
+    for _ in range(repeats):
+        for name, rest in (("default (3 v_eps)", None), ("rest_speed = 0", 0.0)):
+            stream = IdentificationStream(STRUCTURE, dt=DT, window=0.3, forgetting_time=None,
+                                          filters=FilterSettings(rest_speed=rest))
+            c0 = time.process_time()
+            for k in range(0, n, batch):  # loop over batches, as the service receives them
+                stream.update(t[k:k + batch], q[k:k + batch], f[k:k + batch])
+                stream.take_windows()
+            cost[name].append((time.process_time() - c0) / n * 1e6)
+    print(f"\nrest mask, stream fed {batch}-sample batches ({minutes:g} min, 2 axes, 0.3-s "
+          f"windows), CPU per sample, median of {repeats}:")
+    for name, values in cost.items():
+        print(f"  {name:18s} {statistics.median(values):.2f} us "
+              f"[{', '.join(f'{v:.2f}' for v in values)}]")
+    a, b = (statistics.median(v) for v in cost.values())
+    print(f"  ratio {a / b:.3f}")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--hours", type=float, default=1.0, help="recording length [h]")
@@ -209,6 +239,7 @@ def main(argv: list[str] | None = None) -> int:
         f"batch relative force error {100 * last['relative_error']:.2f} %, largest relative "
         f"parameter error {100 * last['max_rel_param_error']:.2f} %"
     )
+    rest_cost(args.repeats)
     return 0
 
 
