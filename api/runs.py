@@ -231,6 +231,7 @@ def _identify(task: IdentifyTask,
             step = task.window if task.window_step is None else task.window_step
             if task.window is not None:
                 win_raw = max(task.filters.decimation, round(step / dt))
+            prof_raw = max(1, round(PROFILE_PERIOD / dt))
             t_first = float(chunk.t[0])
             ref = None if task.reference is None else np.array(task.reference)
             stream = IdentificationStream(
@@ -255,7 +256,6 @@ def _identify(task: IdentifyTask,
             prev = q[:1] if q_prev is None else q_prev
             v2 = np.sum(np.diff(np.concatenate((prev, q)), axis=0) ** 2, axis=1) / dt**2
             speed_sum, speed_n = _add_binned(speed_sum, speed_n, v2, n, win_raw)
-            prof_raw = max(1, round(PROFILE_PERIOD / dt))
             prof_sum, prof_n = _add_binned(prof_sum, prof_n, v2, n, prof_raw)
             q_prev = q[-1:]
             t_last = float(t[-1])

@@ -1086,10 +1086,11 @@ class IdentificationStream:
         packed.append(f)
         x = _filters.fir_at_outputs(np.concatenate(packed, axis=1), self._taps, d, n_out)
         moving = _filters.moving_outputs(dq[a:b], self._v_rest, d, n_out, REST_FRACTION)
-        lay = self._layout
-        for i, xs in enumerate(lay.x_slices):  # an axis at rest: out of its own fit
-            x[:, xs] *= moving[:, i : i + 1]
-            x[:, lay.n_x + i] *= moving[:, i]
+        if self._v_rest > 0:
+            lay = self._layout
+            for i, xs in enumerate(lay.x_slices):  # an axis at rest: out of its own fit
+                x[:, xs] *= moving[:, i : i + 1]
+                x[:, lay.n_x + i] *= moving[:, i]
         t_out = self._buf_t[n_first - bs : n_last + 1 - bs : d]
         self._consume(t_out, x, moving.astype(np.float64))
         self._next_out = n_last + d
