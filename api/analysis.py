@@ -888,6 +888,9 @@ def _monitor(table: EstimateTable, runs: Sequence[RunEstimates], offsets: FloatA
     info["calibrated"] = [] if base is None else list(base.keys)
     info["uncalibrated"] = {} if base is None else dict(base.uncalibrated)
     info["n_monitor_baseline"] = int(result.n_baseline_bins)
+    # channels watched like with like (monitor.motion): their values follow the motion
+    info["motion_corrected"] = {} if base is None else {
+        c.key: c.motion.to_dict() for c in base.channels if c.motion is not None}
     health_doc = result.health.to_dict()
     health = {a: dict(h) for a, h in health_doc["health"].items()}
     for a, h in health.items():

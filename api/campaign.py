@@ -903,6 +903,7 @@ def _baseline_summary(base: Baseline, spec: CampaignSpec, n_runs: int) -> dict[s
                 "ar_order": c.reference.order, "drift": c.design.drift,
                 "threshold": c.design.threshold, "min_change_used": c.design.min_change_used,
                 "arl0_samples": c.design.arl0, "resolution_limited": c.design.resolution_limited,
+                "motion_corrected": c.motion is not None,
             }
             for c in base.channels
         },

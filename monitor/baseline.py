@@ -30,6 +30,7 @@ from ._types import FloatArray
 from .channels import Channel, channel_sources, monitored_channels
 from .classify import separability
 from .cusum import CusumDesign, design_cusum
+from .motion import MotionCorrection, fit_motion_correction
 from .reference import MIN_SAMPLES, Reference, fit_reference
 from .settings import MonitorSettings
 from .trend import TrendNoise, estimate_trend_noise
@@ -54,6 +55,9 @@ class ChannelBaseline:
     t_start, t_end : float
         Baseline time span [s].
     mean_excitation : float
+    motion : MotionCorrection or None
+        The channel's motion correction (:mod:`monitor.motion`), None when the
+        baseline's values do not follow the motion enough to need one.
     """
 
     key: str
@@ -65,6 +69,7 @@ class ChannelBaseline:
     t_start: float
     t_end: float
     mean_excitation: float
+    motion: MotionCorrection | None = None
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready dict."""
@@ -78,6 +83,7 @@ class ChannelBaseline:
             "t_start": self.t_start,
             "t_end": self.t_end,
             "mean_excitation": self.mean_excitation,
+            "motion": None if self.motion is None else self.motion.to_dict(),
         }
 
     @classmethod
@@ -93,6 +99,7 @@ class ChannelBaseline:
             t_start=float(d["t_start"]),
             t_end=float(d["t_end"]),
             mean_excitation=float(d["mean_excitation"]),
+            motion=None if d.get("motion") is None else MotionCorrection.from_dict(d["motion"]),
         )
 
 
@@ -306,7 +313,7 @@ def _fit_from_bins(
 ) -> Baseline:
     """Calibrate every channel from binned baseline runs."""
     period = _nominal_period(runs)
-    fitted: list[tuple[Channel, Reference, TrendNoise, float | None, int, float, float, float]] = []
+    fitted: list[tuple] = []
     uncalibrated: dict[str, str] = {}
     needed: dict[str, float] = {}
     for c, ch in enumerate(channels):
@@ -315,6 +322,8 @@ def _fit_from_bins(
         exc: list[FloatArray] = []
         times: list[FloatArray] = []
         variances: list[FloatArray] = []
+        descs: list[FloatArray] = []
+        src = motion_sources(channels, c)
         has_var = all(r.variance is not None for r in runs)
         for r in runs:
             starts = restart_flags(r.labels, r.t, r.valid, period, settings.max_gap_factor)[:, c]
@@ -325,6 +334,7 @@ def _fit_from_bins(
             for lo, hi in zip(cuts, list(cuts[1:]) + [idx.size], strict=True):
                 sel = idx[lo:hi]
                 segs.append(r.value[sel, c])
+                descs.append(r.excitation[np.ix_(sel, src)])
                 if has_var:
                     variances.append(r.variance[sel, c])
             exc.append(r.excitation[idx, c])  # mean over finite samples of valid bins
@@ -341,19 +351,28 @@ def _fit_from_bins(
             var_ref = float(np.mean(allv)) if np.all(allv > 0) else None
         if var_ref is not None:
             wsegs = [vv / var_ref for vv in variances]
+        wts = wsegs if var_ref is not None else None
         try:
-            ref = fit_reference(segs, weights=wsegs if var_ref is not None else None,
-                                max_order=settings.max_order)
+            ref = fit_reference(segs, weights=wts, max_order=settings.max_order)
         except ValueError as exc_:
             uncalibrated[ch.key] = str(exc_)
             continue
         needed.pop(ch.key, None)
+        motion = None
+        if settings.motion_correction:
+            motion, fixed_ref = fit_motion_correction(
+                segs, descs, [channels[j].key for j in src], weights=wts,
+                max_order=settings.max_order)
+            if motion is not None:
+                cols = [[channels[j].key for j in src].index(k) for k in motion.sources]
+                segs = [s - motion.offset(d[:, cols]) for s, d in zip(segs, descs, strict=True)]
+                ref = fixed_ref
         noise = estimate_trend_noise(segs, period)
         tt = np.concatenate(times)
         fitted.append((ch, ref, noise, var_ref, n, float(tt.min()), float(tt.max()),
-                       float(np.mean(np.concatenate(exc)))))
+                       float(np.mean(np.concatenate(exc))), motion))
     out: list[ChannelBaseline] = []
-    for ch, ref, noise, var_ref, n, t0, t1, e in fitted:
+    for ch, ref, noise, var_ref, n, t0, t1, e, motion in fitted:
         design = design_cusum(
             ref,
             min_change=settings.min_change_for(ch, ref.mean),
@@ -365,9 +384,32 @@ def _fit_from_bins(
         )
         out.append(ChannelBaseline(key=ch.key, reference=ref, trend_noise=noise, design=design,
                                    variance_ref=var_ref, n_samples=n, t_start=t0, t_end=t1,
-                                   mean_excitation=e))
+                                   mean_excitation=e, motion=motion))
     return Baseline(channels=tuple(out), sample_period=period, uncalibrated=uncalibrated,
                     needed=needed)
+
+
+def motion_sources(channels: Sequence[Channel], c: int) -> list[int]:
+    """Indices of the channels whose excitations describe channel c's motion: the
+    channels of its axis, in channel order (:mod:`monitor.motion`)."""
+    return [j for j, ch in enumerate(channels) if ch.axis == channels[c].axis]
+
+
+def motion_offsets(baseline: Baseline, channels: Sequence[Channel],
+                   excitation: FloatArray) -> FloatArray:
+    """Per bin and channel the motion offset to subtract, shape excitation.shape
+    ((n_bins, n_channels); 0 where a channel has no correction)."""
+    out = np.zeros(excitation.shape)
+    keys = [ch.key for ch in channels]
+    for c, ch in enumerate(channels):
+        if ch.key not in baseline.keys:
+            continue
+        motion = baseline.channel(ch.key).motion
+        if motion is None:
+            continue
+        src = [keys.index(k) for k in motion.sources]
+        out[:, c] = motion.offset(excitation[:, src])
+    return out
 
 
 def warmup_needed(t: FloatArray, valid: FloatArray, settings: MonitorSettings

@@ -346,6 +346,17 @@ class Monitor:
         self._baseline = baseline
         keys = set() if baseline is None else set(baseline.keys)
         self._cbs = [baseline.channel(c.key) if c.key in keys else None for c in self.channels]
+        index = {c.key: j for j, c in enumerate(self.channels)}
+        self._motion = [None if cb is None or cb.motion is None
+                        else (cb.motion, [index[k] for k in cb.motion.sources])
+                        for cb in self._cbs]
+
+    def _corrected(self, i: int, x: float, exc: FloatArray) -> float:
+        """Channel i's value at the baseline's average motion (:mod:`monitor.motion`)."""
+        m = self._motion[i]
+        if m is None:
+            return x
+        return x - m[0].offset_one([exc[j] for j in m[1]])
 
     @property
     def baseline(self) -> Baseline | None:
@@ -553,7 +564,8 @@ class Monitor:
                     run.gated = not bool(valid[i])
             return
         for i, ch in enumerate(self.channels):
-            self._step_channel(i, ch, label, t, float(value[i]), bool(valid[i]),
+            self._step_channel(i, ch, label, t, self._corrected(i, float(value[i]), exc),
+                               bool(valid[i]),
                                float(exc[i]), None if var is None else float(var[i]), changed)
 
     def _fit_warm(self) -> None:
@@ -583,11 +595,11 @@ class Monitor:
                 continue
             run.trend = LocalTrend(cb.trend_noise, sample_period=base.sample_period)
             for label, t, value, valid, exc, var in primer:
-                run.value, run.excitation = float(value[i]), float(exc[i])
+                x = self._corrected(i, float(value[i]), exc)
+                run.value, run.excitation = x, float(exc[i])
                 run.gated = not bool(valid[i])
                 if not valid[i]:
                     continue
-                x = float(value[i])
                 w = self._weight(cb, None if var is None else float(var[i]))
                 start = self._is_start(run, label, t)
                 run.trend_state = run.trend.update(

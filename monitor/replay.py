@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -29,6 +29,7 @@ from .baseline import (
     _fit_from_bins,
     check_inputs,
     check_times,
+    motion_offsets,
     restart_flags,
     warmup_needed,
     warn_nonfinite,
@@ -338,6 +339,11 @@ def replay_monitor(
     if baseline is not None:
         calibrated = [baseline.channel(ch.key) if ch.key in baseline.keys else None
                       for ch in channels]
+        if m and any(cb is not None and cb.motion is not None for cb in calibrated):
+            # like with like (monitor.motion): every bin, the baseline's too, is
+            # watched at the baseline's average motion
+            bins = replace(bins, value=bins.value - motion_offsets(baseline, channels,
+                                                                   bins.excitation))
     if baseline is not None and m:
         period = baseline.sample_period
         weights = np.ones(shape)

@@ -34,6 +34,10 @@ Defaults and why:
   a shift of min_change times the sample period: a fault starting during a shorter
   stretch could not have been detected yet anyway). Health keeps the last trusted
   status through an unexcited stretch up to this long (:mod:`monitor.health`).
+* ``motion_correction = True``: where a channel's baseline values follow the motion
+  its windows hold, the monitor compares like with like (:mod:`monitor.motion`);
+  the baseline keeps a correction only where it at least halves the variance that
+  sets the smallest resolvable change.
 """
 
 from __future__ import annotations
@@ -87,6 +91,8 @@ class MonitorSettings:
         Age [s] after which the latest trusted estimate is stale (health: the
         unexcited parameters turn the status into ``not_excited``); None: derived
         from the calibration (module docstring).
+    motion_correction : bool
+        Let the baseline fit a motion correction per channel (:mod:`monitor.motion`).
 
     Examples
     --------
@@ -112,6 +118,7 @@ class MonitorSettings:
     relative_limit: float = 0.5
     max_gap_factor: float = 2.5
     stale_after: float | None = None
+    motion_correction: bool = True
 
     def __post_init__(self) -> None:
         params = tuple(self.parameters)
@@ -140,6 +147,9 @@ class MonitorSettings:
             raise ValueError(msg)
         if self.stale_after is not None:
             v.positive(self.stale_after, "stale_after", "[s]")
+        if not isinstance(self.motion_correction, bool):
+            msg = f"motion_correction must be true or false, got {self.motion_correction!r}"
+            raise TypeError(msg)
         for name in ("min_change_abs", "limits"):
             mapping = getattr(self, name)
             if not isinstance(mapping, Mapping):

@@ -1,0 +1,226 @@
+"""Like-with-like comparison: a channel's bias that follows the motion a window holds.
+
+An estimate from a window of motion is biased by whatever the model leaves out, and
+by how the motion splits the collinear friction terms; the bias depends on the motion
+(a circle, a point-to-point move and a multi-sine give another Coulomb estimate of
+the same healthy axis). Where a recording mixes motions, its estimates follow the
+segment each window holds, and the scatter across segments, not the noise, then
+sets what the monitor can resolve.
+
+The excitations of the axis's monitored parameters (:mod:`estimator.excitation`, a
+function of the motion only) describe the window's motion. The baseline fits the
+channel's value as a linear function of them (weighted least squares, weights the
+inverse relative variances)
+
+    x_i = mu + sum_j b_j (d_ij - c_j) + e_i,       c_j = the baseline's mean of d_j,
+
+and the monitor then watches the *motion-corrected* value
+
+    x_i - sum_j b_j (clip(d_ij, lo_j, hi_j) - c_j),
+
+the value the window would have given for the baseline's average motion. Descriptors
+are clipped to the baseline's range, so a motion the baseline never held gets no
+extrapolated correction. A correction is kept only where it pays for itself
+(:func:`fit_motion_correction`): the long-run std of the corrected series, inflated
+for the fitted coefficients, must fall below :data:`GAIN` times the uncorrected one.
+A change of the parameter itself moves every window's value and passes through the
+correction unchanged.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._types import FloatArray
+from .reference import Reference, fit_reference
+
+#: A correction is kept when it shrinks the long-run std to below this share of the
+#: uncorrected one (after the degrees-of-freedom inflation): it must halve the
+#: variance that sets the smallest resolvable change.
+GAIN = 0.7
+#: Baseline samples per fitted coefficient, at least.
+SAMPLES_PER_COEFFICIENT = 10
+#: Smallest baseline std of a descriptor that takes part [excitation, 1]: the width of
+#: the monitor's default gating threshold. A descriptor that moves less does not tell
+#: motions apart (a circle at constant speed holds every excitation near 1), and a
+#: coefficient fitted on it would follow noise, or a fault inside the baseline.
+MIN_SPREAD = 0.05
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class MotionCorrection:
+    """The fitted motion dependence of one channel.
+
+    Attributes
+    ----------
+    sources : tuple of str
+        Channel keys whose excitations describe the motion (the axis's channels).
+    coefficients : tuple of float
+        b_j [parameter unit per unit excitation].
+    center, low, high : tuple of float
+        Baseline mean, minimum and maximum of each descriptor.
+    long_run_std_ratio : float
+        Long-run std of the corrected baseline over the uncorrected one (dof inflated).
+
+    Examples
+    --------
+    >>> m = MotionCorrection(sources=("coulomb_x",), coefficients=(2.0,), center=(0.5,),
+    ...                      low=(0.2,), high=(0.9,), long_run_std_ratio=0.3)
+    >>> m.correct(np.array([5.0, 5.0]), np.array([[0.5], [1.0]])).tolist()
+    [5.0, 4.2]
+    """
+
+    sources: tuple[str, ...]
+    coefficients: tuple[float, ...]
+    center: tuple[float, ...]
+    low: tuple[float, ...]
+    high: tuple[float, ...]
+    long_run_std_ratio: float
+
+    def __post_init__(self) -> None:
+        k = len(self.sources)
+        if not (k and len(self.coefficients) == len(self.center) == len(self.low)
+                == len(self.high) == k):
+            msg = ("sources, coefficients, center, low and high must have one equal, "
+                   f"non-zero length, got {len(self.sources)}, {len(self.coefficients)}, "
+                   f"{len(self.center)}, {len(self.low)}, {len(self.high)}")
+            raise ValueError(msg)
+
+    def offset(self, d: FloatArray) -> FloatArray:
+        """sum_j b_j (clip(d_j) - c_j), shape d.shape[:-1] (d: (..., k)).
+
+        Accumulated term by term in the order of `sources`, the same IEEE operations as
+        :meth:`offset_one`, so that the batch and the streaming monitor agree to the bit.
+        """
+        d = np.asarray(d, dtype=np.float64)
+        out = np.zeros(d.shape[:-1])
+        for j, b in enumerate(self.coefficients):
+            dj = d[..., j]
+            dj = np.minimum(np.maximum(np.where(np.isfinite(dj), dj, 0.0), self.low[j]),
+                            self.high[j])
+            out = out + b * (dj - self.center[j])
+        return out
+
+    def offset_one(self, d: Sequence[float]) -> float:
+        """Scalar form of :meth:`offset`."""
+        out = 0.0
+        for j, b in enumerate(self.coefficients):
+            dj = float(d[j])
+            dj = 0.0 if not math.isfinite(dj) else dj
+            dj = min(max(dj, self.low[j]), self.high[j])
+            out = out + b * (dj - self.center[j])
+        return out
+
+    def correct(self, x: FloatArray, d: FloatArray) -> FloatArray:
+        """Motion-corrected values x - offset(d)."""
+        return np.asarray(x, dtype=np.float64) - self.offset(d)
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready dict."""
+        return {"sources": list(self.sources), "coefficients": list(self.coefficients),
+                "center": list(self.center), "low": list(self.low), "high": list(self.high),
+                "long_run_std_ratio": self.long_run_std_ratio}
+
+    @classmethod
+    def from_dict(cls, d: Mapping) -> MotionCorrection:
+        """Inverse of :meth:`to_dict`."""
+        return cls(sources=tuple(str(s) for s in d["sources"]),
+                   coefficients=tuple(float(x) for x in d["coefficients"]),
+                   center=tuple(float(x) for x in d["center"]),
+                   low=tuple(float(x) for x in d["low"]),
+                   high=tuple(float(x) for x in d["high"]),
+                   long_run_std_ratio=float(d["long_run_std_ratio"]))
+
+
+def fit_motion_correction(
+    segments: Sequence[FloatArray],
+    descriptors: Sequence[FloatArray],
+    sources: Sequence[str],
+    *,
+    weights: Sequence[FloatArray] | None = None,
+    max_order: int = 5,
+) -> tuple[MotionCorrection | None, Reference | None]:
+    """Fit a channel's motion correction and the reference of the corrected series.
+
+    Parameters
+    ----------
+    segments : sequence of ndarray (n_s,)
+        Contiguous baseline stretches of the channel's values.
+    descriptors : sequence of ndarray (n_s, k)
+        The source channels' excitations at the same samples.
+    sources : sequence of str
+        The k source keys.
+    weights : sequence of ndarray (n_s,), optional
+        Relative variances of the values.
+    max_order : int
+        As for :func:`monitor.reference.fit_reference`.
+
+    Returns
+    -------
+    (MotionCorrection, Reference) where the correction pays for itself (module
+    docstring), else (None, None). The reference's variances are inflated by
+    n / (n - k - 1) for the fitted coefficients.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> d = np.repeat([0.3, 0.8, 0.5], 40)[:, None] + rng.normal(0, 0.01, (120, 1))
+    >>> x = 5.0 + 2.0 * (d[:, 0] - 0.5) + rng.normal(0, 0.05, 120)
+    >>> m, ref = fit_motion_correction([x], [d], ["coulomb_x"])
+    >>> round(m.coefficients[0], 1), round(ref.long_run_std, 2)
+    (2.0, 0.05)
+    """
+    k = len(sources)
+    x = np.concatenate([np.asarray(s, dtype=np.float64) for s in segments])
+    d = np.concatenate([np.asarray(s, dtype=np.float64).reshape(-1, k) for s in descriptors])
+    n = x.size
+    if k == 0 or n < SAMPLES_PER_COEFFICIENT * (k + 1):
+        return None, None
+    w = np.ones(n) if weights is None else np.concatenate(
+        [np.asarray(s, dtype=np.float64) for s in weights])
+    d = np.nan_to_num(d)
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(w)) and np.all(w > 0)):
+        return None, None
+    center = np.sum(d / w[:, None], axis=0) / np.sum(1.0 / w)
+    spread = np.sqrt(np.sum((d - center) ** 2 / w[:, None], axis=0) / np.sum(1.0 / w))
+    keep = np.nonzero(spread >= MIN_SPREAD)[0]
+    if keep.size == 0:
+        return None, None
+    k = int(keep.size)
+    sources = [sources[j] for j in keep]
+    d, center = d[:, keep], center[keep]
+    descriptors = [np.asarray(s, dtype=np.float64).reshape(-1, len(spread))[:, keep]
+                   for s in descriptors]
+    sw = 1.0 / np.sqrt(w)
+    a = np.column_stack([np.ones(n), d - center]) * sw[:, None]
+    coef, _, rank, _ = np.linalg.lstsq(a, x * sw, rcond=None)
+    if rank < k + 1:
+        return None, None
+    corr = MotionCorrection(sources=tuple(sources), coefficients=tuple(float(c) for c in coef[1:]),
+                            center=tuple(float(c) for c in center),
+                            low=tuple(float(c) for c in d.min(axis=0)),
+                            high=tuple(float(c) for c in d.max(axis=0)),
+                            long_run_std_ratio=math.nan)
+    raw_segs = [np.asarray(s, dtype=np.float64) for s in segments]
+    fixed = [s - corr.offset(np.asarray(dd, dtype=np.float64).reshape(-1, k))
+             for s, dd in zip(raw_segs, descriptors, strict=True)]
+    try:
+        raw = fit_reference(raw_segs, weights=weights, max_order=max_order)
+        ref = fit_reference(fixed, weights=weights, max_order=max_order)
+    except ValueError:
+        return None, None
+    inflate = n / (n - k - 1)
+    ref = Reference(mean=ref.mean, coefficients=ref.coefficients,
+                    innovation_var=tuple(v * inflate for v in ref.innovation_var),
+                    n_samples=ref.n_samples, phi_sum_se=ref.phi_sum_se)
+    ratio = ref.long_run_std / raw.long_run_std if raw.long_run_std > 0 else math.inf
+    if not (ratio < GAIN):
+        return None, None
+    return MotionCorrection(sources=corr.sources, coefficients=corr.coefficients,
+                            center=corr.center, low=corr.low, high=corr.high,
+                            long_run_std_ratio=float(ratio)), ref
