@@ -49,6 +49,7 @@ the service carries the same tables). Every table and key is optional::
     confidence = 0.95
     limits = { viscous_x = 30.0 }    # remaining-life limits [parameter unit]
     relative_limit = 0.5             # default limit: 50 % change from baseline
+    motion_correction = true         # compare like with like (monitor.motion)
 
     [causes.coulomb.up]              # extends the monitor's determination table
     part = "linear guide"
