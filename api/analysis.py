@@ -144,6 +144,7 @@ import numpy as np
 from estimator.identify import FilterSettings
 from monitor import Channel, MonitorSettings, monitored_channels, replay_monitor
 from monitor.channels import channel_values
+from monitor.health import FAULT_STATUSES
 from monitor.reference import MIN_SAMPLES
 from plant.sources import (
     RecordingSource,
@@ -1036,7 +1037,7 @@ def trusted_health(health: dict, result: object, channels: Sequence[Channel],
         h["stale"] = stale
         h["stale_after"] = after
         missing = [ch.key for _, ch in chans if ch.key not in calibrated]
-        if status in ("break", "wear"):
+        if status in FAULT_STATUSES:
             pass
         elif missing or status == "not_enough_baseline":
             status = "not_enough_baseline"
@@ -1072,7 +1073,7 @@ def trusted_health(health: dict, result: object, channels: Sequence[Channel],
         if status != "not_enough_baseline":
             change = baseline_steadiness(result, chans, base.n_rows, config,
                                           speed=table.speed)
-            if change and status in ("break", "wear"):
+            if change and status in FAULT_STATUSES:
                 # an open alarm stands; the change inside the baseline is reported with it
                 h["baseline_change"] = change
                 notes.append(f"axis {axis}: a change inside the baseline too: " + "; ".join(

@@ -296,7 +296,7 @@ def plot_trends(report: AnalysisReport, axis: str, path: Path) -> Path:
                              sharex=True, squeeze=False)
     n_base = int(np.count_nonzero(table.baseline))
     starts = [float(r.t_first + report.offsets[k]) - t0 for k, r in enumerate(report.runs)]
-    colors = {"break": "tab:red", "wear": "tab:orange"}
+    colors = {"break": "tab:red", "wear": "tab:orange", "change": "tab:brown"}
     for ax, parameter in zip(axes[:, 0], params, strict=False):
         key = f"{parameter}_{axis}"
         c = result.keys.index(key)

@@ -160,6 +160,8 @@ FAULT_PARAMETERS: tuple[str, ...] = ("coulomb", "sqrt", "viscous", "periodic")
 KINDS: dict[str, str] = {"step": "break", "ramp": "wear"}
 #: Classes of the confusion matrix (true kind in rows, detected kind in columns).
 CLASSES: tuple[str, ...] = ("none", "break", "wear")
+#: Detected kinds: the classes and ``change`` (break or wear, not yet told apart).
+DETECTED: tuple[str, ...] = (*CLASSES, "change")
 #: The pre-run that converges the estimates: runs and adaptation speed-up of its first half.
 CONVERGE_RUNS = 4
 CONVERGE_SPEEDUP = 10.0
@@ -820,7 +822,7 @@ def score_run(plan: RunPlan, alarms: Sequence[Alarm], baseline: Baseline, *,
             row["either"] = bool(row["separability"] < crit)
     det = row["detected_kind"]
     row["kind_correct"] = bool(det == row["kind"]
-                               or (row["either"] and det in ("break", "wear")))
+                               or (row["either"] and det in ("break", "wear", "change")))
     row["determination_correct"] = (
         bool(row["detected_axis"] == case.axis and row["detected_parameter"] == case.parameter)
         if after else None
@@ -1066,7 +1068,7 @@ def summarize(rows: Sequence[Mapping[str, object]], spec: CampaignSpec, *,
         k: stats([float(r["onset_error"]) for r in detected if r["kind"] == k], absolute=True)
         for k in ("break", "wear")
     }
-    confusion = {t: {p: 0 for p in CLASSES} for t in CLASSES}
+    confusion = {t: {p: 0 for p in DETECTED} for t in CLASSES}
     for r in rows:
         confusion[str(r["kind"])][str(r["detected_kind"])] += 1
     either = [r for r in faults if r["either"]]

@@ -25,7 +25,7 @@ import numpy as np  # noqa: E402
 
 from monitor import channel_values, monitored_channels  # noqa: E402
 
-from .campaign import CLASSES, CampaignResult  # noqa: E402
+from .campaign import CLASSES, DETECTED, CampaignResult  # noqa: E402
 from .plots import save_figure  # noqa: E402
 
 _KIND_COLOR = {"break": "tab:red", "wear": "tab:orange"}
@@ -137,16 +137,16 @@ def plot_delays(result: CampaignResult, path: Path) -> Path:
 def plot_confusion(result: CampaignResult, path: Path) -> Path:
     """The break / wear / none confusion matrix (rows: true kind; columns: detected)."""
     conf = result.summary["confusion"]
-    m = np.array([[conf[t][p] for p in CLASSES] for t in CLASSES], dtype=float)
+    m = np.array([[conf[t].get(p, 0) for p in DETECTED] for t in CLASSES], dtype=float)
     share = m / np.maximum(m.sum(axis=1, keepdims=True), 1.0)
-    fig, ax = plt.subplots(figsize=(4.2, 3.6))
+    fig, ax = plt.subplots(figsize=(5.2, 3.6))
     ax.imshow(share, cmap="Blues", vmin=0.0, vmax=1.0)
     for i in range(len(CLASSES)):
-        for j in range(len(CLASSES)):
+        for j in range(len(DETECTED)):
             ax.text(j, i, f"{int(m[i, j])}\n{100 * share[i, j]:.1f} %", ha="center", va="center",
                     color="white" if share[i, j] > 0.6 else "black", fontsize=8)
-    ax.set_xticks(range(len(CLASSES)))
-    ax.set_xticklabels(CLASSES)
+    ax.set_xticks(range(len(DETECTED)))
+    ax.set_xticklabels(DETECTED)
     ax.set_yticks(range(len(CLASSES)))
     ax.set_yticklabels(CLASSES)
     ax.set_xlabel("detected")

@@ -53,7 +53,10 @@ parameter and kind are the fault's and its onset estimate is within 3 s (break) 
 false alarm (one physical event is one alarm; the other parameters it moved are the
 alarm's ``side_effects``, which are not alarms). On a healthy recording every alarm
 is a false alarm. False alarms per hour: the healthy recordings' false alarms over
-their recorded hours.
+their recorded hours. A detection of kind ``change`` (the monitor could not yet tell
+a break from wear) is not right; where its axis, parameter and onset are, and no
+other alarm came, it is ``undecided``: it says what it does not know, and it is not
+counted as a wrong alarm.
 
 "The shortest recording that decides": per group, the shortest duration from which on
 every recording of the group got a decision (an answer other than
@@ -316,6 +319,7 @@ def score_recording(truth: Mapping[str, object], alarms: Sequence[Mapping[str, o
         "detected_parameter": "", "onset_estimate": math.nan, "onset_error": math.nan,
         "detected_at": math.nan, "delay": math.nan, "magnitude": math.nan, "side_effects": 0,
         "kind_correct": None, "axis_correct": None, "parameter_correct": None,
+        "undecided": False,
         "onset_correct": None, "right": None, "clean": None,
     }
     if kind == "none":
@@ -352,6 +356,11 @@ def score_recording(truth: Mapping[str, object], alarms: Sequence[Mapping[str, o
     row["right"] = bool(row["kind_correct"] and row["axis_correct"]
                         and row["parameter_correct"] and row["onset_correct"])
     row["clean"] = bool(row["right"] and row["false_alarms"] == 0)
+    # right but for the kind, which the alarm says it cannot tell yet: not right, and
+    # not a wrong alarm either
+    row["undecided"] = bool(row["detected_kind"] == "change" and row["axis_correct"]
+                            and row["parameter_correct"] and row["onset_correct"]
+                            and row["false_alarms"] == 0)
     return row
 
 
@@ -368,7 +377,9 @@ def _failure(row: Mapping[str, object]) -> str:
         parts.append(f"axis {row['detected_axis']}")
     if not row["parameter_correct"]:
         parts.append(f"parameter {row['detected_parameter']}")
-    if not row["kind_correct"]:
+    if row.get("undecided"):
+        parts.append("break or wear not yet told apart (kind change)")
+    elif not row["kind_correct"]:
         parts.append(f"kind {row['detected_kind']}")
     if not row["onset_correct"]:
         parts.append(f"onset error {float(row['onset_error']):+.1f} s")
@@ -634,9 +645,14 @@ def _part_summary(rows: Sequence[Mapping[str, object]]) -> dict[str, object]:
             "short": len(short),
             "short_not_enough_data": sum(r["answer"] == "not_enough_data" for r in short),
             "short_wrong_alarms": sum(
-                1 for r in short if r["answer"] == "alarm" and not r["clean"]),
+                1 for r in short if r["answer"] == "alarm" and not r["clean"]
+                and not r.get("undecided")),
             "wrong_alarms_any_length": sum(
-                1 for r in rows if r["answer"] == "alarm" and not r["clean"]),
+                1 for r in rows if r["answer"] == "alarm" and not r["clean"]
+                and not r.get("undecided")),
+            # an alarm right but for its kind, which it says it cannot tell yet
+            "undecided_60": sum(1 for r in long_faults if r.get("undecided")),
+            "undecided_short": sum(1 for r in short if r.get("undecided")),
             # a faulted axis answered "healthy" with no detection: a silent miss, also where
             # the recording's answer is "not enough data" for the other axis
             "silent_misses_60": sum(1 for r in long_faults if _silent(r)),
@@ -728,7 +744,9 @@ def recordings_summary_text(summary: Mapping[str, object]) -> str:
             f"faulted axis answered healthy (silent miss): {t['silent_misses_60']}; "
             f"recordings < {c['target_duration']:g} s: {t['short_not_enough_data']} of "
             f"{t['short']} 'not enough data', {t['short_wrong_alarms']} wrong alarm(s), "
-            f"{t['silent_misses_short']} silent miss(es).",
+            f"{t['silent_misses_short']} silent miss(es), {t['undecided_short']} alarm(s) "
+            f"of a change not yet told break or wear (>= {c['target_duration']:g} s: "
+            f"{t['undecided_60']}).",
             "",
             f"{'controller trajectory':28s} {'n':>3s} {'det':>5s} {'right':>6s} {'r>=60':>6s} "
             f"{'kind':>5s} {'axis':>5s} {'par':>5s} {'|dt0|':>6s} {'FA/h':>6s} {'nodata':>6s} "

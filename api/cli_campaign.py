@@ -243,9 +243,10 @@ def summary_text(summary: Mapping[str, object]) -> str:
     lines.append("Confusion matrix (rows: true, columns: detected):")
     conf = summary["confusion"]
     classes = list(conf)
-    lines.append("          " + "".join(f"{k:>8s}" for k in classes))
+    detected = list(next(iter(conf.values()))) if conf else []
+    lines.append("          " + "".join(f"{k:>8s}" for k in detected))
     for t in classes:
-        lines.append(f"  {t:8s}" + "".join(f"{conf[t][p]:8d}" for p in classes))
+        lines.append(f"  {t:8s}" + "".join(f"{conf[t][p]:8d}" for p in detected))
     cl = summary["classification"]
     lines.append(f"Classification accuracy (break / wear / none): {_pct(cl['accuracy'])} of "
                  f"{cl['n']} runs; ramps too fast to tell from a step (counted as either): "

@@ -66,6 +66,7 @@ import sqlalchemy as sa
 
 from estimator.identify import IdentificationStream
 from monitor import Monitor
+from monitor.health import FAULT_STATUSES
 
 from ._json import json_clean
 from ._types import FloatArray
@@ -655,13 +656,10 @@ class MachineState:
                 continue
             mine = [a for a in active if a["axis"] == axis]
             h["open_alarms"] = [a["id"] for a in mine]
-            if h.get("status") in ("break", "wear"):
-                if any(a["kind"] == "break" for a in mine):
-                    h["status"] = "break"
-                elif mine:
-                    h["status"] = "wear"
-                else:
-                    h["status"] = "healthy"
+            if h.get("status") in FAULT_STATUSES:
+                # the first of break, wear, change that an active alarm of the axis has
+                kinds = {a["kind"] for a in mine}
+                h["status"] = next((s for s in FAULT_STATUSES if s in kinds), "healthy")
             if not h.get("ready", True) and "reason" not in h:
                 h["reason"] = "baseline not complete"
         return {"t_last": self.t_last, "health": health, "alarms": active,

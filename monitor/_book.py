@@ -119,7 +119,8 @@ class AlarmBook:
             return FaultKind.NONE, None
         if not kinds:
             return FaultKind.NONE, latest[1]
-        kind = FaultKind.BREAK if FaultKind.BREAK in kinds else FaultKind.WEAR
+        kind = next(k for k in (FaultKind.BREAK, FaultKind.WEAR, FaultKind.CHANGE)
+                    if k in kinds)
         return kind, latest[1]
 
     # -- events ----------------------------------------------------------------------
@@ -409,7 +410,7 @@ class AlarmBook:
             half_after = z * ref.long_run_std / math.sqrt(xs.size)
             half_before = z * ref.long_run_std / math.sqrt(ref.n_samples)
             fields: dict[str, object] = {
-                "kind": FaultKind.BREAK,
+                "kind": FaultKind.CHANGE,
                 "onset": onset_cusum,
                 "onset_interval": (onset_cusum, t),
                 "value_before": mean,
@@ -440,7 +441,9 @@ class AlarmBook:
                                          confidence=self.settings.confidence,
                                          direction=direction)
         fields = {
-            "kind": fit.kind,
+            # a kind is named only where step and ramp are told apart at the confidence
+            # level; otherwise the alarm says so ("change") until a repeat detection can
+            "kind": fit.kind if fit.distinguishable else FaultKind.CHANGE,
             "onset": fit.onset,
             "onset_interval": (fit.onset_low, fit.onset_high),
             "value_before": fit.value_before,

@@ -69,7 +69,8 @@ class Alarm:
     direction : str
         ``"up"`` or ``"down"``.
     kind : FaultKind
-        BREAK or WEAR (:mod:`monitor.classify`).
+        BREAK or WEAR (:mod:`monitor.classify`), or CHANGE while the two are not
+        told apart at the confidence level (``distinguishable`` False).
     status : AlarmStatus
     onset, onset_interval : float, (float, float)
         Change time of the chosen model and its likelihood interval.
@@ -105,8 +106,8 @@ class Alarm:
     distinguishable : bool
         Step and ramp told apart at the confidence level.
     assessed : bool
-        False if the window was too short to fit (kind then defaults to break
-        until the next detection).
+        False if the window was too short to fit (kind then ``change`` until a
+        repeat detection assesses it).
     trend_level, trend_slope, trend_slope_std : float
         Kalman trend at the latest detection.
     settings : mapping

@@ -78,6 +78,9 @@ class FaultKind(StrEnum):
     NONE = "none"
     BREAK = "break"
     WEAR = "wear"
+    #: a sustained change that step and ramp fit equally well so far (or whose window
+    #: was too short to fit): break or wear, not yet told apart
+    CHANGE = "change"
     INSUFFICIENT_EXCITATION = "insufficient_excitation"
 
 

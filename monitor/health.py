@@ -3,6 +3,9 @@
 Axis ``status``, by priority:
 
 * ``break`` / ``wear``: an active alarm of that kind on the axis (break wins);
+* ``change``: an active alarm whose kind is not yet told apart (step and ramp fit
+  its window equally well at the confidence level, or the window was too short to
+  fit): something changed, break or wear is not yet known;
 * ``not_enough_baseline``: a monitored parameter of the axis is not calibrated (the
   automatic baseline is still being collected, or it held too few excited samples);
   ``baseline_needed`` says how many seconds of excited recording it still needs and
@@ -42,10 +45,16 @@ class HealthStatus(StrEnum):
     HEALTHY = "healthy"
     BREAK = "break"
     WEAR = "wear"
+    CHANGE = "change"
     NOT_ENOUGH_BASELINE = "not_enough_baseline"
     NOT_EXCITED = "not_excited"
     MODEL_MISMATCH = "model_mismatch"
     NOT_MODELLED = "not_modelled"
+
+
+#: The statuses that an active alarm sets, in order of priority.
+FAULT_STATUSES: tuple[str, ...] = (HealthStatus.BREAK.value, HealthStatus.WEAR.value,
+                                   HealthStatus.CHANGE.value)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -111,6 +120,8 @@ class ParameterHealth:
             return HealthStatus.BREAK
         if self.kind is FaultKind.WEAR:
             return HealthStatus.WEAR
+        if self.kind is FaultKind.CHANGE:
+            return HealthStatus.CHANGE
         if not self.ready:
             return HealthStatus.NOT_ENOUGH_BASELINE
         if self.not_excited_since is not None and self._stale(t):
@@ -268,8 +279,10 @@ def axis_health(
     reason = None
     if any(a.kind is FaultKind.BREAK for a in active):
         status = HealthStatus.BREAK
-    elif active:
+    elif any(a.kind is FaultKind.WEAR for a in active):
         status = HealthStatus.WEAR
+    elif active:
+        status = HealthStatus.CHANGE
     elif HealthStatus.NOT_ENOUGH_BASELINE in statuses:
         status = HealthStatus.NOT_ENOUGH_BASELINE
     elif HealthStatus.NOT_EXCITED in statuses:

@@ -86,8 +86,8 @@ class Diagnosis:
     key, axis, parameter : str
     kind : FaultKind
         insufficient_excitation (gated sample or no baseline; a per-sample kind, not
-        a health status), break / wear (an active alarm names this parameter), else
-        none.
+        a health status), break / wear / change (an active alarm names this
+        parameter), else none.
     ready : bool
         Detector running (baseline known).
     value : float

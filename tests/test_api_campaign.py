@@ -449,6 +449,12 @@ def test_recording_scoring_right_wrong_and_false_alarms() -> None:
                            {})["right"]
     assert not score_recording(wear, [_rec_alarm(kind="wear", onset=46.0, detected_at=50.0)],
                                {})["right"]
+    # "change": break or wear not yet told apart. Not right, but not a wrong alarm where
+    # axis, parameter and onset are right
+    open_kind = score_recording(_TRUTH, [_rec_alarm(kind="change")], {"x": "change"})
+    assert not open_kind["right"] and open_kind["undecided"] and open_kind["answer"] == "alarm"
+    assert not score_recording(_TRUTH, [_rec_alarm(kind="change", onset=34.0)], {})["undecided"]
+    assert not ok["undecided"]
 
 
 def test_recording_answers_healthy_not_enough_data_and_no_model() -> None:
@@ -484,6 +490,9 @@ def test_recording_summary_targets_shortest_and_parts() -> None:
                                [_rec_alarm()], {})
     rows[1] = score_recording({**_TRUTH, "duration": 60.0, "part": "tuning"}, [],
                               {"x": "healthy", "y": "not_enough_baseline"})
+    # a short recording whose alarm says break or wear is not told apart yet
+    rows.append(score_recording({**_TRUTH, "duration": 45.0, "part": "held_out"},
+                                [_rec_alarm(kind="change")], {"x": "change"}))
     summary = summarize_recordings(rows, RecordingCampaignSpec(quick=True))
     tuning, held = summary["parts"]["tuning"], summary["parts"]["held_out"]
     assert tuning["targets"]["right_60"] == 0.5 and tuning["targets"]["healthy_with_alarm"] == 0
@@ -493,6 +502,7 @@ def test_recording_summary_targets_shortest_and_parts() -> None:
     assert group["shortest_decided"] == 90.0 and group["shortest_right"] == 120.0
     assert held["groups"]["pid_ff mixed"]["shortest_right"] == 60.0
     assert held["targets"]["healthy_with_alarm"] == 1
+    assert held["targets"]["undecided_short"] == 1 and held["targets"]["short_wrong_alarms"] == 0
     assert held["all"]["false_alarms_per_hour"] == pytest.approx(1 / (90 / 3600))
     text = recordings_summary_text(summary)
     assert "== part tuning: 4 recordings" in text and "== part held_out" in text

@@ -259,3 +259,29 @@ def test_a_ramp_is_alarmed_once_its_change_reaches_min_change(xy_labels, xy_nomi
         assert [(a.parameter, str(a.kind)) for a in res.alarms] == [("coulomb", "wear")]
         rise = 0.02 * (res.alarms[0].detected_at - 30.0)
         assert 0.3 <= rise <= 0.7 and _reaches(res.alarms[0])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_a_kind_is_named_only_once_step_and_ramp_are_told_apart(seed):
+    """A ramp of 0.05 N/s from 100 s (noise 0.2 N): at its first detection step and
+    ramp may fit its few samples equally well, and then the alarm and the axis say
+    "change" (break or wear, not yet told apart), never a guessed "break"; repeat
+    detections update the same alarm to "wear" once the ramp is clear."""
+    s = MonitorSettings(parameters=("coulomb",), sample_period=None, baseline_duration=60.0)
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.25, 160.0, 0.5)
+    x = (5.0 + rng.normal(0.0, 0.2, t.size) + 0.05 * np.maximum(t - 100.0, 0.0))[:, None]
+    seen = []
+    for end in (110.0, 120.0, 160.0):
+        res = replay_monitor(t[t < end], x[t < end], ["coulomb_x"], settings=s)
+        assert len(res.alarms) <= 1
+        for a in res.alarms:
+            assert str(a.kind) in ("change", "wear")
+            assert (str(a.kind) == "change") == (not a.distinguishable)
+            assert res.health.status["x"] == str(a.kind)
+            seen.append(str(a.kind))
+    final = res.alarms[0]
+    assert final.id == "x-1" and str(final.kind) == "wear"
+    assert abs(final.onset - 100.0) <= 2.5
+    # measured: seeds 0 and 2 say "change" at 110 s, seeds 2 and 3 at 120 s
+    assert seen.count("change") == {0: 1, 1: 0, 2: 2, 3: 1}[seed]

@@ -28,6 +28,7 @@
     healthy: "healthy",
     break: "break",
     wear: "wear",
+    change: "break or wear",
     not_enough_baseline: "calibrating",
     not_excited: "not excited",
     model_mismatch: "model mismatch",
