@@ -22,7 +22,10 @@ the value the window would have given for the baseline's average motion. Descrip
 are clipped to the baseline's range, so a motion the baseline never held gets no
 extrapolated correction. A correction is kept only where it pays for itself
 (:func:`fit_motion_correction`): the long-run std of the corrected series, inflated
-for the fitted coefficients, must fall below :data:`GAIN` times the uncorrected one.
+for the fitted coefficients, must fall below :data:`GAIN` times the uncorrected one,
+and so must its leave-one-out (PRESS) prediction error against the leave-one-out
+mean's: weakly excited windows have a high leverage, and a fit that follows them
+does not predict the next window of the same motion.
 A change of the parameter itself moves every window's value and passes through the
 correction unchanged.
 """
@@ -200,6 +203,19 @@ def fit_motion_correction(
     a = np.column_stack([np.ones(n), d - center]) * sw[:, None]
     coef, _, rank, _ = np.linalg.lstsq(a, x * sw, rcond=None)
     if rank < k + 1:
+        return None, None
+    # out of sample: leave-one-out (PRESS) residuals e_i / (1 - h_ii) against the
+    # leave-one-out deviations from the mean, x_i - mean_(-i) = (x_i - mean) n / (n - 1)
+    # in the weighted metric; weakly excited windows have high leverage
+    q, _ = np.linalg.qr(a)
+    lev = np.minimum(np.sum(q * q, axis=1), 1.0 - 1e-12)
+    e = x * sw - a @ coef
+    press = float(np.sum((e / (1.0 - lev)) ** 2))
+    mean_w = float(np.sum(x / w) / np.sum(1.0 / w))
+    h0 = (1.0 / w) / np.sum(1.0 / w)
+    loo_mean = float(np.sum(((x - mean_w) * sw / (1.0 - h0)) ** 2))
+    press_ratio = math.sqrt(press / loo_mean) if loo_mean > 0 else math.inf
+    if not press_ratio < GAIN:
         return None, None
     corr = MotionCorrection(sources=tuple(sources), coefficients=tuple(float(c) for c in coef[1:]),
                             center=tuple(float(c) for c in center),

@@ -65,3 +65,34 @@ def test_the_healthy_mix_raises_no_alarm_and_y_says_what_it_resolves(mixes):
     assert coulomb["detectable_change"] <= 1.5 * coulomb["min_change"]
     # x's periodic amplitude and viscous scatter too much for a 40-s baseline: said so
     assert report.status["x"] == "not_enough_baseline"
+
+
+@pytest.mark.slow
+def test_a_correction_that_follows_weakly_excited_windows_is_not_kept(tmp_path):
+    """A healthy 60-s varying-speed circle (PID, plain table; bench_analyze --shortest):
+    the 19-s baseline holds one speed swing. Fitted on it, y's viscous estimate follows
+    the viscous excitation (long-run std ratio 0.56), but the fit leans on weakly
+    excited windows: its leave-one-out error is 0.79 of the mean's. Kept, it raised a
+    7.7 N s/m "wear" at 53 s; refused, there is no alarm."""
+    from api.scenario import ControllerConfig, Scenario, run_scenario
+    from plant.faults import AbruptFault
+    from plant.model import xy_table
+    from plant.recording import Samples
+    from plant.trajectories import VaryingCircle
+
+    plant = xy_table(force_noise_x=0.5, force_noise_y=0.5, encoder_resolution_x=1e-6,
+                     encoder_resolution_y=1e-6)
+    sc = Scenario(plant=plant, trajectory=VaryingCircle(), duration=60.0, seed=13,
+                  controller=ControllerConfig(kind="pid"))
+    # the bench's batch: the healthy run beside a faulted one (the same noise draw)
+    res = run_scenario(sc, faults_per_run=((), (AbruptFault(axis="x", parameter="coulomb",
+                                                            t_start=20.0, factor=1.5),)))
+    s = res.to_samples(0)
+    keep = s.t < 60.0
+    path = tmp_path / "circle.parquet"
+    write_recording(Samples(t=s.t[keep], q=s.q[keep], f=s.f[keep], axis_names=s.axis_names),
+                    path)
+    report = analyze([path], workers=1)
+    assert report.alarms == ()
+    assert "viscous_y" not in report.baseline["motion_corrected"]
+    assert report.status == {"x": "healthy", "y": "healthy"}
