@@ -91,7 +91,9 @@ class FleetEntry(BaseModel):
 
     machine: str
     axis: str
-    status: str
+    status: str = Field(description="healthy, break, wear, change (break or wear, not yet "
+                        "told apart), not_enough_baseline, not_excited, model_mismatch, "
+                        "or not_modelled")
     t_last: float | None
     open_alarms: list[str]
     stale: bool = Field(False, description="the latest trusted estimate is older than "

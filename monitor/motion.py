@@ -42,8 +42,9 @@ from ._types import FloatArray
 from .reference import Reference, fit_reference
 
 #: A correction is kept when it shrinks the long-run std to below this share of the
-#: uncorrected one (after the degrees-of-freedom inflation): it must halve the
-#: variance that sets the smallest resolvable change.
+#: uncorrected one (after the degrees-of-freedom inflation), and its leave-one-out
+#: prediction error below this share of the leave-one-out mean's: it must halve the
+#: variance that sets the smallest resolvable change, in and out of sample.
 GAIN = 0.7
 #: Baseline samples per fitted coefficient, at least.
 SAMPLES_PER_COEFFICIENT = 10
