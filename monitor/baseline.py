@@ -412,6 +412,21 @@ def motion_offsets(baseline: Baseline, channels: Sequence[Channel],
     return out
 
 
+def motion_covers(baseline: Baseline, channels: Sequence[Channel],
+                  excitation: FloatArray) -> FloatArray:
+    """Per bin and channel whether the bin's motion is one the channel's baseline held
+    (:meth:`MotionCorrection.covers`; True where a channel has no correction)."""
+    out = np.ones(excitation.shape, dtype=bool)
+    keys = [ch.key for ch in channels]
+    for c, ch in enumerate(channels):
+        if ch.key not in baseline.keys:
+            continue
+        motion = baseline.channel(ch.key).motion
+        if motion is not None:
+            out[:, c] = motion.covers(excitation[:, [keys.index(k) for k in motion.sources]])
+    return out
+
+
 def warmup_needed(t: FloatArray, valid: FloatArray, settings: MonitorSettings
                   ) -> tuple[FloatArray, float]:
     """Seconds of excited recording an automatic baseline still needs, per channel.

@@ -351,6 +351,16 @@ class Monitor:
                         else (cb.motion, [index[k] for k in cb.motion.sources])
                         for cb in self._cbs]
 
+    def _covered(self, valid: FloatArray, exc: FloatArray) -> FloatArray:
+        """valid, False where a channel's motion is one its baseline never held."""
+        if not any(m is not None for m in self._motion):
+            return valid
+        out = np.asarray(valid, dtype=bool).copy()
+        for i, m in enumerate(self._motion):
+            if m is not None and out[i]:
+                out[i] = m[0].covers_one([exc[j] for j in m[1]])
+        return out
+
     def _corrected(self, i: int, x: float, exc: FloatArray) -> float:
         """Channel i's value at the baseline's average motion (:mod:`monitor.motion`)."""
         m = self._motion[i]
@@ -549,6 +559,8 @@ class Monitor:
 
     def _process(self, label: int, t: float, value: FloatArray, valid: FloatArray,
                  exc: FloatArray, var: FloatArray | None, changed: list[Alarm]) -> None:
+        if self._baseline is not None:
+            valid = self._covered(valid, exc)
         for i, run in enumerate(self._runs):
             if valid[i]:
                 run.gated_since = None

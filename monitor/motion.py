@@ -18,9 +18,14 @@ and the monitor then watches the *motion-corrected* value
 
     x_i - sum_j b_j (clip(d_ij, lo_j, hi_j) - c_j),
 
-the value the window would have given for the baseline's average motion. Descriptors
-are clipped to the baseline's range, so a motion the baseline never held gets no
-extrapolated correction. A correction is kept only where it pays for itself
+the value the window would have given for the baseline's average motion. A window
+whose motion the baseline never held (a descriptor outside the baseline's range,
+widened by :data:`RANGE_MARGIN` of it) is not compared at all: the monitor treats it
+as not excited. Of the descriptors that vary in the baseline (std at least
+:data:`MIN_SPREAD`), the subset that predicts best out of sample is used (least
+leave-one-out error; a larger subset only where it cuts that error by a tenth,
+:data:`EARN`), once the baseline holds :data:`SAMPLES_PER_COEFFICIENT` samples per
+coefficient of the full model. A correction is kept only where it pays for itself
 (:func:`fit_motion_correction`): the long-run std of the corrected series, inflated
 for the fitted coefficients, must fall below :data:`GAIN` times the uncorrected one,
 and so must its leave-one-out (PRESS) prediction error against the leave-one-out
@@ -32,6 +37,7 @@ correction unchanged.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -46,7 +52,13 @@ from .reference import Reference, fit_reference
 #: prediction error below this share of the leave-one-out mean's: it must halve the
 #: variance that sets the smallest resolvable change, in and out of sample.
 GAIN = 0.7
-#: Baseline samples per fitted coefficient, at least.
+#: A window is compared only where its motion is one the baseline held: each
+#: descriptor within the baseline's range widened by this share of it on each side.
+RANGE_MARGIN = 0.1
+#: A further descriptor is taken only where it cuts the leave-one-out (PRESS) error of
+#: the best smaller subset by a tenth: each coefficient must earn its place.
+EARN = 0.9
+#: Baseline samples per fitted coefficient of the full model, at least.
 SAMPLES_PER_COEFFICIENT = 10
 #: Smallest baseline std of a descriptor that takes part [excitation, 1]: the width of
 #: the monitor's default gating threshold. A descriptor that moves less does not tell
@@ -123,6 +135,27 @@ class MotionCorrection:
         """Motion-corrected values x - offset(d)."""
         return np.asarray(x, dtype=np.float64) - self.offset(d)
 
+    def covers(self, d: FloatArray) -> FloatArray:
+        """Whether each row of d (..., k) is a motion the baseline held: every descriptor
+        within the baseline's range widened by RANGE_MARGIN of it on each side. Shape
+        d.shape[:-1], bool."""
+        d = np.asarray(d, dtype=np.float64)
+        ok = np.ones(d.shape[:-1], dtype=bool)
+        for j in range(len(self.coefficients)):
+            pad = RANGE_MARGIN * (self.high[j] - self.low[j])
+            dj = d[..., j]
+            ok &= (dj >= self.low[j] - pad) & (dj <= self.high[j] + pad)
+        return ok
+
+    def covers_one(self, d: Sequence[float]) -> bool:
+        """Scalar form of :meth:`covers`."""
+        for j in range(len(self.coefficients)):
+            pad = RANGE_MARGIN * (self.high[j] - self.low[j])
+            dj = float(d[j])
+            if not (dj >= self.low[j] - pad and dj <= self.high[j] + pad):
+                return False
+        return True
+
     def to_dict(self) -> dict[str, object]:
         """JSON-ready dict."""
         return {"sources": list(self.sources), "coefficients": list(self.coefficients),
@@ -183,7 +216,7 @@ def fit_motion_correction(
     x = np.concatenate([np.asarray(s, dtype=np.float64) for s in segments])
     d = np.concatenate([np.asarray(s, dtype=np.float64).reshape(-1, k) for s in descriptors])
     n = x.size
-    if k == 0 or n < SAMPLES_PER_COEFFICIENT * (k + 1):
+    if k == 0 or n < SAMPLES_PER_COEFFICIENT * 2:
         return None, None
     w = np.ones(n) if weights is None else np.concatenate(
         [np.asarray(s, dtype=np.float64) for s in weights])
@@ -192,32 +225,46 @@ def fit_motion_correction(
         return None, None
     center = np.sum(d / w[:, None], axis=0) / np.sum(1.0 / w)
     spread = np.sqrt(np.sum((d - center) ** 2 / w[:, None], axis=0) / np.sum(1.0 / w))
-    keep = np.nonzero(spread >= MIN_SPREAD)[0]
-    if keep.size == 0:
-        return None, None
-    k = int(keep.size)
-    sources = [sources[j] for j in keep]
-    d, center = d[:, keep], center[keep]
-    descriptors = [np.asarray(s, dtype=np.float64).reshape(-1, len(spread))[:, keep]
-                   for s in descriptors]
+    usable = [j for j in range(k) if spread[j] >= MIN_SPREAD]
     sw = 1.0 / np.sqrt(w)
-    a = np.column_stack([np.ones(n), d - center]) * sw[:, None]
-    coef, _, rank, _ = np.linalg.lstsq(a, x * sw, rcond=None)
-    if rank < k + 1:
-        return None, None
-    # out of sample: leave-one-out (PRESS) residuals e_i / (1 - h_ii) against the
-    # leave-one-out deviations from the mean, x_i - mean_(-i) = (x_i - mean) n / (n - 1)
-    # in the weighted metric; weakly excited windows have high leverage
-    q, _ = np.linalg.qr(a)
-    lev = np.minimum(np.sum(q * q, axis=1), 1.0 - 1e-12)
-    e = x * sw - a @ coef
-    press = float(np.sum((e / (1.0 - lev)) ** 2))
+    # leave-one-out deviations from the mean, x_i - mean_(-i), in the weighted metric
     mean_w = float(np.sum(x / w) / np.sum(1.0 / w))
     h0 = (1.0 / w) / np.sum(1.0 / w)
     loo_mean = float(np.sum(((x - mean_w) * sw / (1.0 - h0)) ** 2))
-    press_ratio = math.sqrt(press / loo_mean) if loo_mean > 0 else math.inf
-    if not press_ratio < GAIN:
+    if not loo_mean > 0:
         return None, None
+    # the subset of descriptors that predicts best out of sample: smallest PRESS (the
+    # leave-one-out residuals e_i / (1 - h_ii); weakly excited windows have a high
+    # leverage), among the subsets with SAMPLES_PER_COEFFICIENT samples per coefficient
+    best: tuple[float, list[int], FloatArray] | None = None
+    if n < SAMPLES_PER_COEFFICIENT * (len(usable) + 1):
+        return None, None
+    for size in range(1, len(usable) + 1):
+        # a larger subset is taken only where its best cuts PRESS by EARN
+        floor = math.inf if best is None else EARN * best[0]
+        size_best: tuple[float, list[int], FloatArray] | None = None
+        for subset in itertools.combinations(usable, size):
+            cols = list(subset)
+            a = np.column_stack([np.ones(n), d[:, cols] - center[cols]]) * sw[:, None]
+            coef, _, rank, _ = np.linalg.lstsq(a, x * sw, rcond=None)
+            if rank < size + 1:
+                continue
+            q, _ = np.linalg.qr(a)
+            lev = np.minimum(np.sum(q * q, axis=1), 1.0 - 1e-12)
+            press = float(np.sum(((x * sw - a @ coef) / (1.0 - lev)) ** 2))
+            if press < floor and (size_best is None or press < size_best[0]):
+                size_best = (press, cols, coef)
+        if size_best is not None:
+            best = size_best
+    if best is None or not math.sqrt(best[0] / loo_mean) < GAIN:
+        return None, None
+    _, keep, coef = best
+    k = len(keep)
+    sources = [sources[j] for j in keep]
+    ncol = d.shape[1]
+    d, center = d[:, keep], center[keep]
+    descriptors = [np.asarray(s, dtype=np.float64).reshape(-1, ncol)[:, keep]
+                   for s in descriptors]
     corr = MotionCorrection(sources=tuple(sources), coefficients=tuple(float(c) for c in coef[1:]),
                             center=tuple(float(c) for c in center),
                             low=tuple(float(c) for c in d.min(axis=0)),

@@ -29,6 +29,7 @@ from .baseline import (
     _fit_from_bins,
     check_inputs,
     check_times,
+    motion_covers,
     motion_offsets,
     restart_flags,
     warmup_needed,
@@ -343,7 +344,9 @@ def replay_monitor(
             # like with like (monitor.motion): every bin, the baseline's too, is
             # watched at the baseline's average motion
             bins = replace(bins, value=bins.value - motion_offsets(baseline, channels,
-                                                                   bins.excitation))
+                                                                   bins.excitation),
+                           valid=bins.valid & motion_covers(baseline, channels,
+                                                            bins.excitation))
     if baseline is not None and m:
         period = baseline.sample_period
         weights = np.ones(shape)

@@ -127,3 +127,42 @@ def test_descriptors_outside_the_baseline_get_no_extrapolated_correction():
                          high=(1.0,), long_run_std_ratio=0.5)
     with pytest.raises(TypeError, match="motion_correction must be true or false"):
         MonitorSettings(motion_correction="yes")
+
+
+def test_the_descriptors_that_predict_best_out_of_sample_are_chosen():
+    """Three descriptors that all vary; the bias follows only the second: the subset with
+    the least leave-one-out error is that one alone."""
+    rng = np.random.default_rng(7)
+    n = 120
+    d = rng.uniform(0.2, 0.9, (n, 3))
+    x = 5.0 + 1.5 * (d[:, 1] - 0.55) + rng.normal(0.0, 0.05, n)
+    motion, ref = fit_motion_correction([x], [d], ["coulomb_x", "viscous_x", "periodic_x"])
+    assert motion.sources == ("viscous_x",)
+    assert motion.coefficients[0] == pytest.approx(1.5, abs=0.05)
+    assert ref.long_run_std == pytest.approx(0.05, abs=0.01)
+    # the full model needs 10 samples per coefficient before any subset is tried: with
+    # 39 samples and 3 usable descriptors, no correction
+    assert fit_motion_correction([x[:39]], [d[:39]], ["a", "b", "c"]) == (None, None)
+    assert fit_motion_correction([x[:40]], [d[:40]], ["a", "b", "c"])[0] is not None
+
+
+def test_a_motion_the_baseline_never_held_is_not_compared():
+    """After the baseline, a fourth motion with descriptors far outside the baseline's
+    (and a bias of its own) comes in: its windows are gated, not compared, and raise no
+    alarm; the three known motions stay monitored."""
+    t, theta, exc = _mix(3, duration=200.0)
+    new = t >= 150.0
+    exc[new] = [0.15, 0.95]
+    theta[new, 0] += 1.0
+    res = replay_monitor(t, theta, LABELS, excitation=exc, settings=_settings())
+    motion = res.baseline.channel("coulomb_x").motion
+    assert motion is not None
+    assert not motion.covers(np.array([[0.15, 0.95]]))[0]
+    assert res.alarms == ()
+    assert not res.valid[new, 0].any() and res.valid[(t > 70.0) & ~new, 0].mean() > 0.9
+    # streaming: the same gating
+    mon = Monitor(LABELS, settings=_settings())
+    for i in range(t.size):
+        mon.update(t[i], theta[i], excitation=exc[i])
+    mon.flush()
+    assert mon.alarms == () and mon.diagnoses()[0].kind == "insufficient_excitation"
