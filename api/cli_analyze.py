@@ -114,9 +114,17 @@ def _time(x: object) -> str:
     return "n/a" if x is None else f"{float(x):.6g} s" if abs(float(x)) < 1e6 else f"{x:.1f} s"
 
 
+#: How a status or alarm kind reads in the text report (the JSON keeps the name).
+_READS = {"change": "CHANGE [break or wear, not yet told apart]"}
+
+
+def _reads(kind: object) -> str:
+    return _READS.get(str(kind), str(kind).upper())
+
+
 def _alarm_lines(a: Mapping[str, object], unit: str) -> list[str]:
     lines = [
-        f"  ALARM {a['parameter']}: {str(a['kind']).upper()} ({a['direction']}), onset "
+        f"  ALARM {a['parameter']}: {_reads(a['kind'])} ({a['direction']}), onset "
         f"t = {_time(a['onset'])} in {Path(str(a['run'])).name}, "
         f"{_num(a['value_before'], unit)} -> {_num(a['value_after'], unit)} "
         f"({_pct(a.get('relative_change'))} from baseline), {a['status']}"
@@ -163,7 +171,7 @@ def summary_text(report: object) -> str:
     lines.append("")
     trends = doc["trends"]
     for axis, health in doc["health"].items():
-        lines.append(f"axis {axis}: {str(health['status']).upper()}"
+        lines.append(f"axis {axis}: {_reads(health['status'])}"
                      + (f" ({health['reason']})" if health.get("reason") else ""))
         mc = health.get("model_check") or {}
         if mc and not mc.get("fits", True):

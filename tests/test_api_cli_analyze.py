@@ -172,3 +172,15 @@ def test_summary_at_defaults_says_the_chosen_window(history, tmp_path, capsys) -
     assert doc["settings"]["identification"]["window"] == doc["settings"]["chosen"][
         "window"]["value"]
     _check_break(doc)
+
+
+def test_a_change_alarm_reads_as_break_or_wear_not_yet_told_apart() -> None:
+    from api.cli_analyze import _alarm_lines
+
+    alarm = {"parameter": "periodic", "kind": "change", "direction": "up", "onset": 37.8,
+             "run": "/data/rec.parquet", "value_before": 1.28, "value_after": 2.11,
+             "relative_change": 0.73, "status": "open", "slope": None,
+             "part": "rotating transmission element", "causes": []}
+    line = _alarm_lines(alarm, "N")[0]
+    assert "CHANGE [break or wear, not yet told apart] (up)" in line
+    assert "BREAK" in _alarm_lines({**alarm, "kind": "break"}, "N")[0]
