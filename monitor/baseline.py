@@ -395,36 +395,22 @@ def motion_sources(channels: Sequence[Channel], c: int) -> list[int]:
     return [j for j, ch in enumerate(channels) if ch.axis == channels[c].axis]
 
 
-def motion_offsets(baseline: Baseline, channels: Sequence[Channel],
-                   excitation: FloatArray) -> FloatArray:
-    """Per bin and channel the motion offset to subtract, shape excitation.shape
-    ((n_bins, n_channels); 0 where a channel has no correction)."""
-    out = np.zeros(excitation.shape)
+def motion_terms(baseline: Baseline, channels: Sequence[Channel],
+                 excitation: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Per bin and channel, shapes excitation.shape ((n_bins, n_channels)): the motion
+    offset to subtract and whether the bin's motion is one the channel's baseline held
+    (:class:`MotionCorrection`; 0 and True where a channel has no correction)."""
+    offsets = np.zeros(excitation.shape)
+    covered = np.ones(excitation.shape, dtype=bool)
     keys = [ch.key for ch in channels]
     for c, ch in enumerate(channels):
-        if ch.key not in baseline.keys:
-            continue
-        motion = baseline.channel(ch.key).motion
+        motion = baseline.channel(ch.key).motion if ch.key in baseline.keys else None
         if motion is None:
             continue
-        src = [keys.index(k) for k in motion.sources]
-        out[:, c] = motion.offset(excitation[:, src])
-    return out
-
-
-def motion_covers(baseline: Baseline, channels: Sequence[Channel],
-                  excitation: FloatArray) -> FloatArray:
-    """Per bin and channel whether the bin's motion is one the channel's baseline held
-    (:meth:`MotionCorrection.covers`; True where a channel has no correction)."""
-    out = np.ones(excitation.shape, dtype=bool)
-    keys = [ch.key for ch in channels]
-    for c, ch in enumerate(channels):
-        if ch.key not in baseline.keys:
-            continue
-        motion = baseline.channel(ch.key).motion
-        if motion is not None:
-            out[:, c] = motion.covers(excitation[:, [keys.index(k) for k in motion.sources]])
-    return out
+        d = excitation[:, [keys.index(k) for k in motion.sources]]
+        offsets[:, c] = motion.offset(d)
+        covered[:, c] = motion.covers(d)
+    return offsets, covered
 
 
 def warmup_needed(t: FloatArray, valid: FloatArray, settings: MonitorSettings

@@ -40,7 +40,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -86,7 +86,7 @@ class MotionCorrection:
     --------
     >>> m = MotionCorrection(sources=("coulomb_x",), coefficients=(2.0,), center=(0.5,),
     ...                      low=(0.2,), high=(0.9,), long_run_std_ratio=0.3)
-    >>> m.correct(np.array([5.0, 5.0]), np.array([[0.5], [1.0]])).tolist()
+    >>> (5.0 - m.offset(np.array([[0.5], [1.0]]))).tolist()    # 1.0 counts as 0.9
     [5.0, 4.2]
     """
 
@@ -130,10 +130,6 @@ class MotionCorrection:
             dj = min(max(dj, self.low[j]), self.high[j])
             out = out + b * (dj - self.center[j])
         return out
-
-    def correct(self, x: FloatArray, d: FloatArray) -> FloatArray:
-        """Motion-corrected values x - offset(d)."""
-        return np.asarray(x, dtype=np.float64) - self.offset(d)
 
     def covers(self, d: FloatArray) -> FloatArray:
         """Whether each row of d (..., k) is a motion the baseline held: every descriptor
@@ -216,8 +212,6 @@ def fit_motion_correction(
     x = np.concatenate([np.asarray(s, dtype=np.float64) for s in segments])
     d = np.concatenate([np.asarray(s, dtype=np.float64).reshape(-1, k) for s in descriptors])
     n = x.size
-    if k == 0 or n < SAMPLES_PER_COEFFICIENT * 2:
-        return None, None
     w = np.ones(n) if weights is None else np.concatenate(
         [np.asarray(s, dtype=np.float64) for s in weights])
     d = np.nan_to_num(d)
@@ -226,6 +220,8 @@ def fit_motion_correction(
     center = np.sum(d / w[:, None], axis=0) / np.sum(1.0 / w)
     spread = np.sqrt(np.sum((d - center) ** 2 / w[:, None], axis=0) / np.sum(1.0 / w))
     usable = [j for j in range(k) if spread[j] >= MIN_SPREAD]
+    if not usable or n < SAMPLES_PER_COEFFICIENT * (len(usable) + 1):
+        return None, None
     sw = 1.0 / np.sqrt(w)
     # leave-one-out deviations from the mean, x_i - mean_(-i), in the weighted metric
     mean_w = float(np.sum(x / w) / np.sum(1.0 / w))
@@ -235,10 +231,8 @@ def fit_motion_correction(
         return None, None
     # the subset of descriptors that predicts best out of sample: smallest PRESS (the
     # leave-one-out residuals e_i / (1 - h_ii); weakly excited windows have a high
-    # leverage), among the subsets with SAMPLES_PER_COEFFICIENT samples per coefficient
+    # leverage)
     best: tuple[float, list[int], FloatArray] | None = None
-    if n < SAMPLES_PER_COEFFICIENT * (len(usable) + 1):
-        return None, None
     for size in range(1, len(usable) + 1):
         # a larger subset is taken only where its best cuts PRESS by EARN
         floor = math.inf if best is None else EARN * best[0]
@@ -260,19 +254,17 @@ def fit_motion_correction(
         return None, None
     _, keep, coef = best
     k = len(keep)
-    sources = [sources[j] for j in keep]
-    ncol = d.shape[1]
-    d, center = d[:, keep], center[keep]
-    descriptors = [np.asarray(s, dtype=np.float64).reshape(-1, ncol)[:, keep]
-                   for s in descriptors]
-    corr = MotionCorrection(sources=tuple(sources), coefficients=tuple(float(c) for c in coef[1:]),
-                            center=tuple(float(c) for c in center),
-                            low=tuple(float(c) for c in d.min(axis=0)),
-                            high=tuple(float(c) for c in d.max(axis=0)),
+    dk = d[:, keep]
+    corr = MotionCorrection(sources=tuple(sources[j] for j in keep),
+                            coefficients=tuple(float(c) for c in coef[1:]),
+                            center=tuple(float(c) for c in center[keep]),
+                            low=tuple(float(c) for c in dk.min(axis=0)),
+                            high=tuple(float(c) for c in dk.max(axis=0)),
                             long_run_std_ratio=math.nan)
     raw_segs = [np.asarray(s, dtype=np.float64) for s in segments]
-    fixed = [s - corr.offset(np.asarray(dd, dtype=np.float64).reshape(-1, k))
-             for s, dd in zip(raw_segs, descriptors, strict=True)]
+    bounds = np.cumsum([0] + [s.size for s in raw_segs])
+    fixed = [s - corr.offset(dk[lo:hi])
+             for s, lo, hi in zip(raw_segs, bounds[:-1], bounds[1:], strict=True)]
     try:
         raw = fit_reference(raw_segs, weights=weights, max_order=max_order)
         ref = fit_reference(fixed, weights=weights, max_order=max_order)
@@ -285,6 +277,4 @@ def fit_motion_correction(
     ratio = ref.long_run_std / raw.long_run_std if raw.long_run_std > 0 else math.inf
     if not (ratio < GAIN):
         return None, None
-    return MotionCorrection(sources=corr.sources, coefficients=corr.coefficients,
-                            center=corr.center, low=corr.low, high=corr.high,
-                            long_run_std_ratio=float(ratio)), ref
+    return replace(corr, long_run_std_ratio=float(ratio)), ref

@@ -29,8 +29,7 @@ from .baseline import (
     _fit_from_bins,
     check_inputs,
     check_times,
-    motion_covers,
-    motion_offsets,
+    motion_terms,
     restart_flags,
     warmup_needed,
     warn_nonfinite,
@@ -343,10 +342,8 @@ def replay_monitor(
         if m and any(cb is not None and cb.motion is not None for cb in calibrated):
             # like with like (monitor.motion): every bin, the baseline's too, is
             # watched at the baseline's average motion
-            bins = replace(bins, value=bins.value - motion_offsets(baseline, channels,
-                                                                   bins.excitation),
-                           valid=bins.valid & motion_covers(baseline, channels,
-                                                            bins.excitation))
+            offsets, covered = motion_terms(baseline, channels, bins.excitation)
+            bins = replace(bins, value=bins.value - offsets, valid=bins.valid & covered)
     if baseline is not None and m:
         period = baseline.sample_period
         weights = np.ones(shape)
