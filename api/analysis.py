@@ -847,7 +847,8 @@ def _monitor(table: EstimateTable, runs: Sequence[RunEstimates], offsets: FloatA
     # a parameter without information in a window (infinite std) counts as not excited
     bad = ~np.isfinite(std)
     outside, ranges = outside_operating_range(table, axes, baseline_n)
-    excitation = np.where(bad | outside, 0.0, table.excitation)
+    # estimates outside the operating range are not compared, but date a step among them
+    excitation = np.where(bad, 0.0, table.excitation)
     variance = information_floor(np.where(bad, 0.0, std * std), table.excitation, bad,
                                   baseline_n, config.monitor.excitation_threshold)
     base_end_t = float(table.t_history[baseline_n - 1])
@@ -882,7 +883,7 @@ def _monitor(table: EstimateTable, runs: Sequence[RunEstimates], offsets: FloatA
         warnings.simplefilter("always")
         result = replay_monitor(
             table.t_history, table.theta, labels, excitation=excitation, variance=variance,
-            settings=settings, causes=config.causes, axes=axes,
+            settings=settings, causes=config.causes, axes=axes, compared=~outside,
         )
     notes += [str(w.message) for w in caught]
     base = result.baseline

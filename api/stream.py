@@ -319,9 +319,9 @@ class MachineState:
         speed = self._window_speed(w.t_start)
         if self.monitor is not None:
             var = self._floor(var, exc, bad)
-            exc = np.where(self._outside_range(t_mid, speed)[:, None], 0.0, exc)
-            self._remember(t_mid, w.theta, exc, var, speed)
-            changed = self._monitor_rows(t_mid, w.theta, exc, var)
+            outside = self._outside_range(t_mid, speed)
+            self._remember(t_mid, w.theta, np.where(outside[:, None], 0.0, exc), var, speed)
+            changed = self._monitor_rows(t_mid, w.theta, exc, var, outside)
         else:
             changed = self._calibrate((w.t_start, w.t_end, t_mid, w.theta, exc, var, speed,
                                        bad))
@@ -355,12 +355,12 @@ class MachineState:
                                causes=self.config.causes, axes=self.axes)
         self.pending = []
         self._remember(t_mid[:n], theta[:n], exc[:n], var[:n], speed[:n])
-        if t_mid.size > n:  # the windows past the baseline: only at speeds it saw
-            exc = exc.copy()
-            exc[n:] = np.where(self._outside_range(t_mid[n:], speed[n:])[:, None], 0.0,
-                               exc[n:])
-            self._remember(t_mid[n:], theta[n:], exc[n:], var[n:], speed[n:])
-        return self._monitor_rows(t_mid, theta, exc, var)
+        outside = np.zeros(t_mid.size, dtype=bool)
+        if t_mid.size > n:  # the windows past the baseline: compared only at speeds it saw
+            outside[n:] = self._outside_range(t_mid[n:], speed[n:])
+            self._remember(t_mid[n:], theta[n:], np.where(outside[n:, None], 0.0, exc[n:]),
+                           var[n:], speed[n:])
+        return self._monitor_rows(t_mid, theta, exc, var, outside)
 
     # -- analyze's gating ---------------------------------------------------------------
     def _raw_window(self) -> int:
@@ -533,15 +533,20 @@ class MachineState:
         return {a for a, c in self.model_check.items() if not c["fits"]}
 
     def _monitor_rows(self, t: FloatArray, theta: FloatArray, exc: FloatArray | None,
-                      var: FloatArray | None) -> list:
+                      var: FloatArray | None, outside: FloatArray | None = None) -> list:
+        """Feed windows to the monitor; `outside` (n,): windows outside the operating
+        range, not compared (analyze's ``compared``)."""
         changed: dict[str, object] = {}
         mon = self.monitor
+        n_par = theta.shape[1]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             for i in range(t.shape[0]):  # the monitor is a streaming detector: one sample
                 rep = mon.update(float(t[i]), theta[i],
                                  excitation=None if exc is None else exc[i],
-                                 variance=None if var is None else var[i])
+                                 variance=None if var is None else var[i],
+                                 compared=None if outside is None or not outside[i]
+                                 else np.zeros(n_par, dtype=bool))
                 for a in rep.alarms:
                     changed[a.id] = a
         return list(changed.values())

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.stats import norm
@@ -18,8 +18,9 @@ from ._types import FloatArray
 from .alarm import Alarm, AlarmStatus
 from .baseline import ChannelBaseline
 from .channels import Channel
-from .classify import MIN_WINDOW, ChangeFit, FaultKind, fit_change, fit_line
+from .classify import MIN_WINDOW, ChangeFit, FaultKind, date_step_in_gap, fit_change, fit_line
 from .determination import CauseTable, determine
+from .reference import Reference
 from .rul import remaining_useful_life
 from .settings import MonitorSettings
 from .trend import TrendState
@@ -31,7 +32,9 @@ REASSESS_GROWTH = 1.5
 
 @dataclass(frozen=True, slots=True, eq=False)
 class Window:
-    """Recent monitored samples of one channel (oldest first), shape (n,) each."""
+    """Recent monitored samples of one channel (oldest first), shape (n,) each, and
+    the samples set aside since the first of them (their motion one the baseline
+    never held: not compared, but they date a step inside their stretch), shape (m,)."""
 
     n: FloatArray       # channel sample counter (int)
     t: FloatArray       # [s]
@@ -39,6 +42,9 @@ class Window:
     w: FloatArray       # relative variance
     exc: FloatArray     # excitation
     start: FloatArray   # predictor restart (bool)
+    aside_t: FloatArray = field(default_factory=lambda: np.zeros(0))   # [s]
+    aside_x: FloatArray = field(default_factory=lambda: np.zeros(0))   # [parameter unit]
+    aside_w: FloatArray = field(default_factory=lambda: np.zeros(0))   # relative variance
 
 
 def direction_name(direction: int) -> str:
@@ -433,6 +439,10 @@ class AlarmBook:
         post = window.t >= fit.onset
         onset_fit_n = int(window.n[post][0]) if post.any() else int(window.n[-1])
         wear = fit.kind is FaultKind.WEAR
+        onset, onset_interval = fit.onset, (fit.onset_low, fit.onset_high)
+        if not wear and window.aside_t.size and 0 < onset_fit_n - int(window.n[0]):
+            onset, onset_interval = _dated_in_gap(window, fit, ref, onset_fit_n,
+                                                  baseline.t_end, self.settings.confidence)
         life = None
         if wear:
             limit = self.settings.limit_for(channel, mean, direction,
@@ -444,8 +454,8 @@ class AlarmBook:
             # a kind is named only where step and ramp are told apart at the confidence
             # level; otherwise the alarm says so ("change") until a repeat detection can
             "kind": fit.kind if fit.distinguishable else FaultKind.CHANGE,
-            "onset": fit.onset,
-            "onset_interval": (fit.onset_low, fit.onset_high),
+            "onset": onset,
+            "onset_interval": onset_interval,
             "value_before": fit.value_before,
             "value_before_interval": (fit.value_before - z * fit.value_before_std,
                                       fit.value_before + z * fit.value_before_std),
@@ -558,6 +568,27 @@ def _on_its_side(window: Window, onset_n: int, baseline: ChannelBaseline,
     if post.size == 0:
         return True
     return bool(direction * (math.fsum(post.tolist()) / post.size - baseline.reference.mean) > 0)
+
+
+def _dated_in_gap(window: Window, fit: ChangeFit, reference: Reference, onset_n: int,
+                  earliest: float, confidence: float) -> tuple[float, tuple[float, float]]:
+    """A step's onset and interval, dated by the set-aside samples between the compared
+    samples around it (:func:`monitor.classify.date_step_in_gap`); the fit's own where
+    none lie there. A set-aside sample's variance is its relative variance times the
+    baseline's long-run variance (the larger, as its motion adds a bias of its own)."""
+    k = int(np.searchsorted(window.n, onset_n))
+    t_before, t_after = float(window.t[k - 1]), float(window.t[k])
+    late = window.aside_t >= earliest
+    dated = date_step_in_gap(
+        t_before, t_after, window.aside_t[late], window.aside_x[late],
+        window.aside_w[late] * reference.long_run_std ** 2, fit.value_before,
+        fit.value_after, confidence=confidence)
+    if dated is None:
+        return fit.onset, (fit.onset_low, fit.onset_high)
+    onset, low, high = dated
+    # other compared boundaries within the fit's interval stay in it
+    return onset, (fit.onset_low if fit.onset_low < t_before else low,
+                   fit.onset_high if fit.onset_high > t_after else high)
 
 
 def correlation_time(baseline: ChannelBaseline) -> float:

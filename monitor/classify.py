@@ -323,6 +323,66 @@ def fit_change(
     )
 
 
+def date_step_in_gap(
+    t_before: float,
+    t_after: float,
+    aside_t: FloatArray,
+    aside_x: FloatArray,
+    aside_var: FloatArray,
+    value_before: float,
+    value_after: float,
+    *,
+    confidence: float = 0.99,
+) -> tuple[float, float, float] | None:
+    """Date a step that the compared samples place in a stretch without them.
+
+    A step fitted between compared samples at t_before and t_after happened anywhere
+    in between. Estimates set aside there (their motion one the baseline never held,
+    so not compared, shape (m,) each, oldest first, variances `aside_var`) still show
+    on which side of the step they lie. Their motion biases them, by an amount the
+    baseline cannot tell; over the stretch that bias is taken as one unknown offset c:
+
+        x_i = c + a + Delta 1[i >= j] + e_i,    e_i ~ N(0, v_i),   c ~ N(0, (Delta / 2)^2),
+
+    with the step's size Delta = value_after - value_before known from the compared
+    samples, and j (the first set-aside sample after the step, 0..m) and c fitted by
+    penalized weighted least squares. The prior on c says that the motion's bias is
+    more likely smaller than half the step (a bias of half the step would leave no
+    side to tell); without it, samples that all sit on one side fit both ends of the
+    stretch equally well. Returns (onset, onset_low, onset_high) [s]: the middle of
+    the best boundary, and the span of the boundaries whose RSS is within
+    chi2_{1, confidence} of the best; None without set-aside samples in the gap.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.arange(11.0, 30.0)                      # 19 set-aside samples
+    >>> x = 0.3 + np.where(t >= 24.0, 2.0, 1.0) + 0.05 * np.cos(t)   # biased by 0.3
+    >>> date_step_in_gap(10.0, 30.0, t, x, np.full(t.size, 0.01), 1.0, 2.0)
+    (23.5, 23.0, 24.0)
+    >>> date_step_in_gap(10.0, 30.0, t[:4], x[:4], np.full(4, 0.01), 1.0, 2.0)[0]
+    22.0
+    """
+    keep = (aside_t > t_before) & (aside_t < t_after) & np.isfinite(aside_x) & (
+        aside_var > 0)
+    delta = value_after - value_before
+    if not keep.any() or delta == 0.0:
+        return None
+    ts, u, w = aside_t[keep], aside_x[keep] - value_before, 1.0 / aside_var[keep]
+    # suffix sums over the samples after boundary j = 0..m
+    sw = np.append(np.cumsum(w[::-1])[::-1], 0.0)
+    swu = np.append(np.cumsum((w * u)[::-1])[::-1], 0.0)
+    wr = swu[0] - delta * sw                       # sum w r_j
+    wr2 = float(np.sum(w * u * u)) - 2.0 * delta * swu + delta * delta * sw
+    rss = wr2 - wr * wr / (sw[0] + 4.0 / (delta * delta))
+    left = np.concatenate(([t_before], ts))
+    right = np.append(ts, t_after)
+    best = int(np.argmin(rss))
+    within = rss <= rss[best] + float(chi2.ppf(confidence, 1))
+    return (float(0.5 * (left[best] + right[best])), float(left[within].min()),
+            float(right[within].max()))
+
+
 def fit_line(
     t: FloatArray,
     x: FloatArray,

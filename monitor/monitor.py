@@ -156,6 +156,8 @@ class _Run:
         self.last_label: int | None = None
         self.last_t: float | None = None
         self.buffer: deque[tuple] = deque(maxlen=window_samples)
+        #: (t, x, w) of the latest samples set aside (finite, not compared)
+        self.aside: deque[tuple] = deque(maxlen=window_samples)
         self.window_from = 0
         self.g_ret = {1: 0.0, -1: 0.0}
         self.ret_start = {1: -1, -1: -1}
@@ -174,6 +176,8 @@ class _Run:
     def window(self, n_keep: int) -> Window:
         rows = [e for e in self.buffer if e[0] >= self.window_from][-n_keep:]
         cols = list(zip(*rows, strict=True)) if rows else [[]] * 6
+        aside = [e for e in self.aside if rows and e[0] > rows[0][1]]
+        acols = list(zip(*aside, strict=True)) if aside else [[]] * 3
         return Window(
             n=np.array(cols[0], dtype=np.int64),
             t=np.array(cols[1], dtype=np.float64),
@@ -181,6 +185,9 @@ class _Run:
             w=np.array(cols[3], dtype=np.float64),
             exc=np.array(cols[4], dtype=np.float64),
             start=np.array(cols[5], dtype=bool),
+            aside_t=np.array(acols[0], dtype=np.float64),
+            aside_x=np.array(acols[1], dtype=np.float64),
+            aside_w=np.array(acols[2], dtype=np.float64),
         )
 
     def to_dict(self) -> dict[str, object]:
@@ -192,6 +199,7 @@ class _Run:
             "last_label": self.last_label,
             "last_t": self.last_t,
             "buffer": [list(e) for e in self.buffer],
+            "aside": [list(e) for e in self.aside],
             "window_from": self.window_from,
             "g_ret": [self.g_ret[1], self.g_ret[-1]],
             "ret_start": [self.ret_start[1], self.ret_start[-1]],
@@ -216,6 +224,8 @@ class _Run:
         for e in d["buffer"]:
             run.buffer.append((int(e[0]), float(e[1]), float(e[2]), float(e[3]), float(e[4]),
                                bool(e[5])))
+        for e in d.get("aside", []):  # states saved before set-aside samples: none
+            run.aside.append((float(e[0]), float(e[1]), float(e[2])))
         run.window_from = int(d["window_from"])
         run.g_ret = {1: float(d["g_ret"][0]), -1: float(d["g_ret"][1])}
         run.ret_start = {1: int(d["ret_start"][0]), -1: int(d["ret_start"][1])}
@@ -329,6 +339,7 @@ class Monitor:
         self._nonfinite = np.zeros(c, dtype=np.int64)
         self._bin_label: int | None = None
         self._sums = [[0.0] * c for _ in range(6)]
+        self._aside = [False] * c  # the open bin holds a sample set aside (not compared)
         self._pending: list[tuple] = []
         self._has_var = False
         self._sum_t = 0.0
@@ -400,6 +411,7 @@ class Monitor:
         *,
         excitation: FloatArray | None = None,
         variance: FloatArray | None = None,
+        compared: FloatArray | None = None,
     ) -> MonitorReport:
         """Consume one estimate sample.
 
@@ -414,6 +426,10 @@ class Monitor:
             Excitation in [0, 1] per parameter (default 1).
         variance : ndarray, shape (n_params,), optional
             Variance per parameter [parameter unit^2].
+        compared : ndarray of bool, shape (n_params,), optional
+            False where an excited estimate must not be compared with the baseline
+            (its motion is one the baseline never held): its bin is not compared, and
+            its value only dates a step in its stretch (default all True).
 
         Raises
         ------
@@ -431,6 +447,7 @@ class Monitor:
         exc = None if excitation is None else v.as_vector(excitation, n, "excitation",
                                                           finite=False)
         var = None if variance is None else v.as_vector(variance, n, "variance", finite=False)
+        comp = None if compared is None else v.as_vector(compared, n, "compared").tolist()
         bad = self._accumulate_sample(theta, exc, var)
         if bad:
             for j in bad:
@@ -449,6 +466,10 @@ class Monitor:
             evaluated_t = self._close_bin(changed)
         self._bin_label = label
         self._add_pending(var is not None)
+        if comp is not None:
+            for j, (i1, i2, _) in enumerate(self._src):
+                if not (comp[i1] and comp[i2]):
+                    self._aside[j] = True
         self._sum_t = self._sum_t + t
         self._n_raw += 1
         if self.settings.sample_period is None:
@@ -545,6 +566,8 @@ class Monitor:
         value, valid, exc, var = close_bin(
             s[0], s[1], s[2], s[5] if self._has_var else None, s[3], s[4], self._amplitude
         )
+        valid = valid & ~np.array(self._aside, dtype=bool)
+        self._aside = [False] * len(self.channels)
         t_bin = self._sum_t / self._n_raw
         label = int(self._bin_label)
         self._sums = [[0.0] * len(self.channels) for _ in range(6)]
@@ -640,9 +663,13 @@ class Monitor:
         run.value, run.excitation = x, exc
         cb = self._cbs[i]
         run.gated = not valid
-        if cb is None or not valid:
+        if cb is None:
             return
         w = self._weight(cb, var)
+        if not valid:
+            if math.isfinite(x):
+                run.aside.append((t, x, w))
+            return
         start = self._is_start(run, label, t)
         if start:
             run.cusum.interrupt()
@@ -723,6 +750,7 @@ class Monitor:
             "nonfinite": [int(x) for x in self._nonfinite],
             "bin_label": self._bin_label,
             "sums": [[float(x) for x in row] for row in self._sums],
+            "aside": list(self._aside),
             "has_var": self._has_var,
             "sum_t": self._sum_t,
             "n_raw": self._n_raw,
@@ -772,6 +800,7 @@ class Monitor:
             mon._nonfinite = np.array(d["nonfinite"], dtype=np.int64)
             mon._bin_label = None if d["bin_label"] is None else int(d["bin_label"])
             mon._sums = [[float(x) for x in row] for row in d["sums"]]
+            mon._aside = [bool(x) for x in d.get("aside", [False] * len(mon.channels))]
             mon._has_var = bool(d["has_var"])
             mon._sum_t = float(d["sum_t"])
             mon._n_raw = int(d["n_raw"])

@@ -19,6 +19,7 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
+from ._aggregate import bin_indices, binned_sums
 from ._book import AlarmBook, Window
 from ._types import FloatArray
 from .alarm import Alarm
@@ -34,7 +35,7 @@ from .baseline import (
     warmup_needed,
     warn_nonfinite,
 )
-from .channels import Channel, monitored_channels
+from .channels import Channel, channel_sources, monitored_channels
 from .classify import FaultKind
 from .cusum import Cusum, CusumState, _cusum_kernel
 from .determination import CauseTable
@@ -242,13 +243,28 @@ class _Recorder:
         return None
 
 
+def _set_aside(t: FloatArray, compared: FloatArray, channels: Sequence[Channel],
+               settings: MonitorSettings, labels: FloatArray) -> FloatArray:
+    """Bins (of `labels`) holding a sample not compared, per channel: (n_bins, n_ch)."""
+    first, second = channel_sources(channels)
+    aside = ~(compared[:, first] & compared[:, second])
+    got, (count,) = binned_sums(bin_indices(t, settings.sample_period),
+                                [aside.astype(np.float64)])
+    return count[np.searchsorted(got, labels)] > 0
+
+
 def _slice(win: Window, spec: tuple[int, int, int]) -> Window:
     """The window the streaming monitor holds: (n_now, window_from, n_keep) of `win`."""
     n_now, window_from, n_keep = spec
     lo = max(window_from, n_now - n_keep + 1)
     sel = slice(lo, n_now + 1)
+    # the streaming monitor's set-aside deque: the latest n_keep before now
+    end = int(np.searchsorted(win.aside_t, win.t[n_now]))
+    start = max(int(np.searchsorted(win.aside_t, win.t[lo], side="right")), end - n_keep)
+    aside = slice(start, max(start, end))
     return Window(n=win.n[sel], t=win.t[sel], x=win.x[sel], w=win.w[sel],
-                  exc=win.exc[sel], start=win.start[sel])
+                  exc=win.exc[sel], start=win.start[sel], aside_t=win.aside_t[aside],
+                  aside_x=win.aside_x[aside], aside_w=win.aside_w[aside])
 
 
 def replay_monitor(
@@ -263,6 +279,7 @@ def replay_monitor(
     causes: CauseTable | None = None,
     axes: Sequence[str] | None = None,
     flush: bool = True,
+    compared: FloatArray | None = None,
 ) -> MonitorResult:
     """Run a fresh monitor over one run of estimates (the batch path).
 
@@ -278,6 +295,9 @@ def replay_monitor(
         As for :class:`~monitor.monitor.Monitor`.
     flush : bool
         Evaluate the last, possibly incomplete bin (as :meth:`Monitor.flush`).
+    compared : ndarray of bool, shape (n_samples, n_params), optional
+        As for :meth:`Monitor.update`: False where an excited estimate is not compared
+        (default all True).
 
     Returns
     -------
@@ -307,9 +327,17 @@ def replay_monitor(
     check_times(t)
     causes = CauseTable.default() if causes is None else causes
     c_n = len(channels)
+    if compared is not None:
+        compared = np.asarray(compared, dtype=bool)
+        if compared.shape != theta.shape:
+            msg = f"compared must have shape {theta.shape}, got {compared.shape}"
+            raise ValueError(msg)
     if t.size:
         bins = _aggregate_run(t, theta, excitation, variance, channels, settings, flush=flush)
         warn_nonfinite(channels, bins.nonfinite, bins.first_bad_t, stacklevel=2)
+        if compared is not None:
+            bins = replace(bins, valid=bins.valid & ~_set_aside(t, compared, channels,
+                                                                 settings, bins.labels))
     else:
         bins = _Bins(labels=np.zeros(0, dtype=np.int64), t=np.zeros(0),
                      value=np.zeros((0, c_n)), valid=np.zeros((0, c_n), dtype=bool),
@@ -374,8 +402,12 @@ def replay_monitor(
             x = bins.value[idx, c]
             w = weights[idx, c]
             st = starts[idx, c]
+            aside = np.nonzero(~bins.valid[:, c] & np.isfinite(bins.value[:, c])
+                               & (np.arange(m) >= warm_end))[0]
             windows.append(Window(n=np.arange(idx.size), t=bins.t[idx], x=x, w=w,
-                                  exc=bins.excitation[idx, c], start=st))
+                                  exc=bins.excitation[idx, c], start=st,
+                                  aside_t=bins.t[aside], aside_x=bins.value[aside, c],
+                                  aside_w=weights[aside, c]))
             det = idx >= warm_end
             offset = int(np.count_nonzero(~det))
             if not det.any():

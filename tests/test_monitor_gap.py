@@ -1,0 +1,113 @@
+"""A step inside a stretch of estimates that are not compared (motion the baseline never
+held) is dated by those estimates (monitor.classify.date_step_in_gap)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from monitor import Monitor, MonitorSettings, replay_monitor
+from monitor.classify import date_step_in_gap
+
+LABELS = ["coulomb_x"]
+#: The stretch not compared [s] and the bias its motion gives the estimates [N].
+GAP = (100.0, 140.0)
+GAP_BIAS = 0.3
+
+
+def _run(seed: int, t_break: float, *, bias: float = GAP_BIAS):
+    """One estimate per 0.5 s: Coulomb 5 N, +1 N from t_break; inside GAP not compared,
+    biased by `bias` and noisier (weaker excitation)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.25, 200.0, 0.5)
+    inside = (t > GAP[0]) & (t < GAP[1])
+    noise = rng.normal(0.0, 0.05, t.size) * np.where(inside, 3.0, 1.0)
+    theta = (5.0 + 1.0 * (t >= t_break) + np.where(inside, bias, 0.0) + noise)[:, None]
+    var = np.where(inside, 9.0, 1.0)[:, None] * 0.05 ** 2
+    return t, theta, var, ~inside[:, None]
+
+
+def _settings() -> MonitorSettings:
+    return MonitorSettings(parameters=("coulomb",), sample_period=None,
+                           baseline_duration=60.0, motion_correction=False)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3, 4])
+@pytest.mark.parametrize("t_break", [106.1, 121.3, 134.6])
+def test_a_break_inside_a_stretch_not_compared_is_dated_by_its_estimates(seed, t_break):
+    t, theta, var, compared = _run(seed, t_break)
+    res = replay_monitor(t, theta, LABELS, variance=var, settings=_settings(),
+                         compared=compared)
+    assert [(a.parameter, str(a.kind)) for a in res.alarms] == [("coulomb", "break")]
+    a = res.alarms[0]
+    # dated within a sample of the truth, the interval holding it and far narrower
+    # than the 40-s stretch (measured: |error| <= 0.25 s, intervals of 0.5-1.0 s)
+    assert abs(a.onset - t_break) <= 0.75
+    assert a.onset_interval[0] <= t_break <= a.onset_interval[1]
+    assert a.onset_interval[1] - a.onset_interval[0] <= 3.0
+    # the estimates of the stretch are not compared: health says so while in it
+    assert not res.valid[(t > GAP[0]) & (t < GAP[1])].any()
+    # without them the step can only be placed in the middle of the stretch
+    blind = replay_monitor(t, theta, LABELS, excitation=compared.astype(float),
+                           variance=var, settings=_settings())
+    assert blind.alarms[0].onset == pytest.approx(0.5 * (GAP[0] + GAP[1]), abs=0.5)
+    assert blind.alarms[0].onset_interval[1] - blind.alarms[0].onset_interval[0] > 35.0
+
+
+def test_the_stream_dates_the_step_as_the_batch_does_and_keeps_it_across_a_restart():
+    t, theta, var, compared = _run(7, 121.3)
+    batch = replay_monitor(t, theta, LABELS, variance=var, settings=_settings(),
+                           compared=compared)
+    mon = Monitor(LABELS, settings=_settings())
+    half = t.size // 2 + 7  # a restart inside the stretch: the set-aside samples persist
+    for i in range(t.size):
+        if i == half:
+            mon = Monitor.from_json(mon.to_json())
+        mon.update(t[i], theta[i], variance=var[i], compared=compared[i])
+    mon.flush()
+    trend = ("trend_level", "trend_slope", "trend_slope_std")  # a separate filter code
+
+    def same(a):
+        return {k: x for k, x in a.to_dict().items() if k not in trend}
+    assert [same(a) for a in mon.alarms] == [same(a) for a in batch.alarms]
+    assert abs(batch.alarms[0].onset - 121.3) <= 0.75
+
+
+def test_an_old_state_without_set_aside_samples_loads():
+    t, theta, var, compared = _run(3, 121.3)
+    mon = Monitor(LABELS, settings=_settings())
+    for i in range(250):
+        mon.update(t[i], theta[i], variance=var[i], compared=compared[i])
+    d = mon.to_dict()
+    d.pop("aside")
+    for r in d["runs"]:
+        r.pop("aside")
+    again = Monitor.from_dict(d)
+    assert again.to_dict()["runs"][0]["aside"] == []
+
+
+def test_dating_takes_a_common_bias_and_prefers_biases_under_half_the_step():
+    t = np.arange(11.0, 30.0)
+    wiggle = 0.05 * np.cos(3.0 * t)
+    var = np.full(t.size, 0.01)
+    # a common bias of a quarter of the step still dates the step between the samples
+    for bias in (-0.25, 0.0, 0.25):
+        x = 1.0 + bias + np.where(t >= 24.0, 1.0, 0.0) + wiggle
+        onset, low, high = date_step_in_gap(10.0, 30.0, t, x, var, 1.0, 2.0)
+        assert onset == 23.5 and low >= 22.0 and high <= 25.0
+    # all samples at the before level: the step is after them (not before, which a
+    # free bias of a whole step would fit as well)
+    x = 1.0 + wiggle[:5]
+    onset, low, high = date_step_in_gap(10.0, 30.0, t[:5], x, var[:5], 1.0, 2.0)
+    assert onset == pytest.approx(0.5 * (t[4] + 30.0))
+    # ... at the after level: before them
+    onset, _, _ = date_step_in_gap(10.0, 30.0, t[:5], x + 1.0, var[:5], 1.0, 2.0)
+    assert onset == pytest.approx(0.5 * (10.0 + t[0]))
+    # a downward step, weighted: one wild, uncertain sample does not move the date
+    x = 2.0 - np.where(t >= 17.0, 1.0, 0.0) + wiggle
+    x[3], v = 9.0, var.copy()
+    v[3] = 100.0
+    assert date_step_in_gap(10.0, 30.0, t, x, v, 2.0, 1.0)[0] == 16.5
+    # nothing set aside in the gap, or no step: no dating
+    assert date_step_in_gap(10.0, 11.0, t, x, var, 2.0, 1.0) is None
+    assert date_step_in_gap(10.0, 30.0, t, x, var, 1.0, 1.0) is None
