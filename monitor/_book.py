@@ -12,15 +12,23 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.stats import norm
+from scipy.stats import chi2, norm
 
 from ._types import FloatArray
 from .alarm import Alarm, AlarmStatus
 from .baseline import ChannelBaseline
 from .channels import Channel
-from .classify import MIN_WINDOW, ChangeFit, FaultKind, date_step_in_gap, fit_change, fit_line
+from .classify import (
+    MIN_WINDOW,
+    ChangeFit,
+    FaultKind,
+    GapDating,
+    date_step_in_gap,
+    fit_change,
+    fit_line,
+    ramp_misfit_in_gap,
+)
 from .determination import CauseTable, determine
-from .reference import Reference
 from .rul import remaining_useful_life
 from .settings import MonitorSettings
 from .trend import TrendState
@@ -375,12 +383,41 @@ class AlarmBook:
         hit = np.nonzero(window.n >= n)[0]
         return float(window.t[hit[0]]) if hit.size else float(window.t[0])
 
-    def _fit(self, window: Window, baseline: ChannelBaseline) -> ChangeFit | None:
+    def _fit(self, window: Window, baseline: ChannelBaseline,
+             model: FaultKind | None = None) -> ChangeFit | None:
         if window.n.size < MIN_WINDOW:
             return None
         return fit_change(window.t, window.x, baseline.reference, weights=window.w,
                           starts=window.start, confidence=self.settings.confidence,
-                          earliest=baseline.t_end)
+                          earliest=baseline.t_end, model=model)
+
+    def _with_gap(self, window: Window, baseline: ChannelBaseline, fit: ChangeFit
+                  ) -> tuple[ChangeFit, GapDating | None, float]:
+        """The fit, the step's date and Lambda = RSS_ramp - RSS_step, with the samples set
+        aside between the compared samples around the best step
+        (:func:`monitor.classify.date_step_in_gap`) where there are any: they date the
+        step, and their misfit to each model adds to Lambda (the kind may change; the
+        fit then reports the other model). A set-aside sample's variance is its
+        relative variance times the baseline's long-run variance (the larger, as its
+        motion adds a bias of its own)."""
+        lam = 2.0 * fit.log_likelihood_ratio
+        k = int(np.searchsorted(window.t, fit.step_onset))
+        if not window.aside_t.size or not 0 < k < window.t.size:
+            return fit, None, lam
+        late = window.aside_t >= baseline.t_end
+        gap = (float(window.t[k - 1]), float(window.t[k]), window.aside_t[late],
+               window.aside_x[late],
+               window.aside_w[late] * baseline.reference.long_run_std ** 2)
+        dated = date_step_in_gap(*gap, fit.step_before, fit.step_after,
+                                 confidence=self.settings.confidence)
+        ramp = None if dated is None else ramp_misfit_in_gap(*gap, fit)
+        if dated is None or ramp is None:
+            return fit, None, lam
+        lam += ramp - dated.rss
+        kind = FaultKind.BREAK if lam > 0.0 else FaultKind.WEAR
+        if kind is not fit.kind:
+            fit = self._fit(window, baseline, model=kind)
+        return fit, dated if kind is FaultKind.BREAK else None, lam
 
     def _settings(self, baseline: ChannelBaseline) -> dict[str, object]:
         s = self.settings
@@ -436,13 +473,20 @@ class AlarmBook:
                 "assessed": False,
             }
             return fields, onset_n
+        fit, dated, lam = self._with_gap(window, baseline, fit)
         post = window.t >= fit.onset
         onset_fit_n = int(window.n[post][0]) if post.any() else int(window.n[-1])
         wear = fit.kind is FaultKind.WEAR
         onset, onset_interval = fit.onset, (fit.onset_low, fit.onset_high)
-        if not wear and window.aside_t.size and 0 < onset_fit_n - int(window.n[0]):
-            onset, onset_interval = _dated_in_gap(window, fit, ref, onset_fit_n,
-                                                  baseline.t_end, self.settings.confidence)
+        if dated is not None:
+            # the dated span replaces the gap's; other compared boundaries within the
+            # fit's interval stay in it
+            k = int(np.searchsorted(window.t, fit.step_onset))
+            onset = dated.onset
+            onset_interval = (
+                fit.onset_low if fit.onset_low < window.t[k - 1] else dated.onset_low,
+                fit.onset_high if fit.onset_high > window.t[k] else dated.onset_high)
+        distinguishable = abs(lam) >= float(chi2.ppf(self.settings.confidence, 1))
         life = None
         if wear:
             limit = self.settings.limit_for(channel, mean, direction,
@@ -453,7 +497,7 @@ class AlarmBook:
         fields = {
             # a kind is named only where step and ramp are told apart at the confidence
             # level; otherwise the alarm says so ("change") until a repeat detection can
-            "kind": fit.kind if fit.distinguishable else FaultKind.CHANGE,
+            "kind": fit.kind if distinguishable else FaultKind.CHANGE,
             "onset": onset,
             "onset_interval": onset_interval,
             "value_before": fit.value_before,
@@ -472,8 +516,8 @@ class AlarmBook:
             "excitation": float(np.mean(window.exc[post])) if post.any()
             else float(window.exc[-1]),
             "remaining_life": life,
-            "log_likelihood_ratio": fit.log_likelihood_ratio,
-            "distinguishable": fit.distinguishable,
+            "log_likelihood_ratio": 0.5 * lam,
+            "distinguishable": distinguishable,
             "assessed": True,
         }
         return fields, onset_fit_n
@@ -568,27 +612,6 @@ def _on_its_side(window: Window, onset_n: int, baseline: ChannelBaseline,
     if post.size == 0:
         return True
     return bool(direction * (math.fsum(post.tolist()) / post.size - baseline.reference.mean) > 0)
-
-
-def _dated_in_gap(window: Window, fit: ChangeFit, reference: Reference, onset_n: int,
-                  earliest: float, confidence: float) -> tuple[float, tuple[float, float]]:
-    """A step's onset and interval, dated by the set-aside samples between the compared
-    samples around it (:func:`monitor.classify.date_step_in_gap`); the fit's own where
-    none lie there. A set-aside sample's variance is its relative variance times the
-    baseline's long-run variance (the larger, as its motion adds a bias of its own)."""
-    k = int(np.searchsorted(window.n, onset_n))
-    t_before, t_after = float(window.t[k - 1]), float(window.t[k])
-    late = window.aside_t >= earliest
-    dated = date_step_in_gap(
-        t_before, t_after, window.aside_t[late], window.aside_x[late],
-        window.aside_w[late] * reference.long_run_std ** 2, fit.value_before,
-        fit.value_after, confidence=confidence)
-    if dated is None:
-        return fit.onset, (fit.onset_low, fit.onset_high)
-    onset, low, high = dated
-    # other compared boundaries within the fit's interval stay in it
-    return onset, (fit.onset_low if fit.onset_low < t_before else low,
-                   fit.onset_high if fit.onset_high > t_after else high)
 
 
 def correlation_time(baseline: ChannelBaseline) -> float:

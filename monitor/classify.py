@@ -52,6 +52,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 from enum import StrEnum
+from typing import NamedTuple
 
 import numpy as np
 from scipy.stats import chi2
@@ -110,6 +111,10 @@ class ChangeFit:
         Ramp slope [parameter unit / s] (of the ramp model, whichever wins).
     step_onset, ramp_onset : float
         Best change time of each model [s].
+    step_before, step_after : float
+        Levels of the best step, before and after it (whichever model wins).
+    ramp_before : float
+        Level of the best ramp before its onset (whichever model wins).
     n_samples : int
         Window length.
     t_end : float
@@ -133,6 +138,9 @@ class ChangeFit:
     ramp_onset: float
     n_samples: int
     t_end: float
+    step_before: float = math.nan
+    step_after: float = math.nan
+    ramp_before: float = math.nan
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready dict (kind as its string)."""
@@ -192,6 +200,7 @@ def fit_change(
     starts: FloatArray | None = None,
     confidence: float = 0.95,
     earliest: float | None = None,
+    model: FaultKind | None = None,
 ) -> ChangeFit:
     """GLS fits of the step and ramp models with the change time searched.
 
@@ -215,6 +224,10 @@ def fit_change(
         by its detector after the baseline did not start inside it). The change time is
         searched from the first sample at or after it (from the window's start when
         none is).
+    model : FaultKind, optional
+        BREAK or WEAR: report that model's onset and values whichever fits the window
+        better (evidence from outside the window decided; the likelihood ratio stays
+        the window's own).
 
     Examples
     --------
@@ -269,6 +282,8 @@ def fit_change(
     jr = int(np.argmin(rss_r))
     lam = float(rss_r[jr] - rss_s[js])
     kind = FaultKind.BREAK if lam > 0.0 else FaultKind.WEAR
+    if model is not None:
+        kind = FaultKind(model)
     crit1 = float(chi2.ppf(confidence, 1))
 
     def cov(j: int, a01: FloatArray, a11: FloatArray, rss: float) -> tuple[float, float, float]:
@@ -320,7 +335,31 @@ def fit_change(
         ramp_onset=ramp_onset,
         n_samples=n,
         t_end=float(t[-1]),
+        step_before=mean + float(b0_s[js]),
+        step_after=mean + float(b0_s[js] + b1_s[js]),
+        ramp_before=mean + float(b0_r[jr]),
     )
+
+
+class GapDating(NamedTuple):
+    """A step dated inside a stretch of set-aside samples (:func:`date_step_in_gap`)."""
+
+    onset: float        # [s]
+    onset_low: float    # [s]
+    onset_high: float   # [s]
+    rss: float          # penalized weighted RSS of the set-aside samples at the best date
+
+
+def _aside_in(t_before: float, t_after: float, aside_t: FloatArray, aside_x: FloatArray,
+              aside_var: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    keep = (aside_t > t_before) & (aside_t < t_after) & np.isfinite(aside_x) & (
+        aside_var > 0)
+    return aside_t[keep], aside_x[keep], 1.0 / aside_var[keep]
+
+
+def _bias_prior(delta: float) -> float:
+    """Precision of the prior on the set-aside samples' common bias: std |Delta| / 2."""
+    return 4.0 / (delta * delta)
 
 
 def date_step_in_gap(
@@ -333,7 +372,7 @@ def date_step_in_gap(
     value_after: float,
     *,
     confidence: float = 0.99,
-) -> tuple[float, float, float] | None:
+) -> GapDating | None:
     """Date a step that the compared samples place in a stretch without them.
 
     A step fitted between compared samples at t_before and t_after happened anywhere
@@ -349,38 +388,59 @@ def date_step_in_gap(
     penalized weighted least squares. The prior on c says that the motion's bias is
     more likely smaller than half the step (a bias of half the step would leave no
     side to tell); without it, samples that all sit on one side fit both ends of the
-    stretch equally well. Returns (onset, onset_low, onset_high) [s]: the middle of
-    the best boundary, and the span of the boundaries whose RSS is within
-    chi2_{1, confidence} of the best; None without set-aside samples in the gap.
+    stretch equally well. Returns the middle of the best boundary, the span of the
+    boundaries whose RSS is within chi2_{1, confidence} of the best, and that RSS; None
+    without set-aside samples in the gap (or without a step).
 
     Examples
     --------
     >>> import numpy as np
     >>> t = np.arange(11.0, 30.0)                      # 19 set-aside samples
     >>> x = 0.3 + np.where(t >= 24.0, 2.0, 1.0) + 0.05 * np.cos(t)   # biased by 0.3
-    >>> date_step_in_gap(10.0, 30.0, t, x, np.full(t.size, 0.01), 1.0, 2.0)
+    >>> d = date_step_in_gap(10.0, 30.0, t, x, np.full(t.size, 0.01), 1.0, 2.0)
+    >>> d.onset, d.onset_low, d.onset_high
     (23.5, 23.0, 24.0)
-    >>> date_step_in_gap(10.0, 30.0, t[:4], x[:4], np.full(4, 0.01), 1.0, 2.0)[0]
+    >>> date_step_in_gap(10.0, 30.0, t[:4], x[:4], np.full(4, 0.01), 1.0, 2.0).onset
     22.0
     """
-    keep = (aside_t > t_before) & (aside_t < t_after) & np.isfinite(aside_x) & (
-        aside_var > 0)
+    ts, xs, w = _aside_in(t_before, t_after, aside_t, aside_x, aside_var)
     delta = value_after - value_before
-    if not keep.any() or delta == 0.0:
+    if ts.size == 0 or delta == 0.0:
         return None
-    ts, u, w = aside_t[keep], aside_x[keep] - value_before, 1.0 / aside_var[keep]
+    u = xs - value_before
     # suffix sums over the samples after boundary j = 0..m
     sw = np.append(np.cumsum(w[::-1])[::-1], 0.0)
     swu = np.append(np.cumsum((w * u)[::-1])[::-1], 0.0)
     wr = swu[0] - delta * sw                       # sum w r_j
     wr2 = float(np.sum(w * u * u)) - 2.0 * delta * swu + delta * delta * sw
-    rss = wr2 - wr * wr / (sw[0] + 4.0 / (delta * delta))
+    rss = wr2 - wr * wr / (sw[0] + _bias_prior(delta))
     left = np.concatenate(([t_before], ts))
     right = np.append(ts, t_after)
     best = int(np.argmin(rss))
     within = rss <= rss[best] + float(chi2.ppf(confidence, 1))
-    return (float(0.5 * (left[best] + right[best])), float(left[within].min()),
-            float(right[within].max()))
+    return GapDating(float(0.5 * (left[best] + right[best])), float(left[within].min()),
+                     float(right[within].max()), float(rss[best]))
+
+
+def ramp_misfit_in_gap(
+    t_before: float,
+    t_after: float,
+    aside_t: FloatArray,
+    aside_x: FloatArray,
+    aside_var: FloatArray,
+    fit: ChangeFit,
+) -> float | None:
+    """The penalized weighted RSS of the set-aside samples in (t_before, t_after) about
+    the ramp of `fit` (level ramp_before, rising by slope from ramp_onset), with the
+    common bias and its prior of :func:`date_step_in_gap` (scaled by the step's size,
+    so that the two are compared alike); None where that function dates nothing."""
+    ts, xs, w = _aside_in(t_before, t_after, aside_t, aside_x, aside_var)
+    delta = fit.step_after - fit.step_before
+    if ts.size == 0 or not delta:
+        return None
+    r = xs - fit.ramp_before - fit.slope * np.maximum(ts - fit.ramp_onset, 0.0)
+    wr = float(np.sum(w * r))
+    return float(np.sum(w * r * r)) - wr * wr / (float(np.sum(w)) + _bias_prior(delta))
 
 
 def fit_line(

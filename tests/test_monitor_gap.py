@@ -15,14 +15,17 @@ GAP = (100.0, 140.0)
 GAP_BIAS = 0.3
 
 
-def _run(seed: int, t_break: float, *, bias: float = GAP_BIAS):
-    """One estimate per 0.5 s: Coulomb 5 N, +1 N from t_break; inside GAP not compared,
-    biased by `bias` and noisier (weaker excitation)."""
+def _run(seed: int, t_break: float, *, bias: float = GAP_BIAS, end: float = 200.0,
+         wear: bool = False):
+    """One estimate per 0.5 s: Coulomb 5 N, +1 N from t_break (or, with `wear`, rising
+    by 0.03 N/s from it); inside GAP not compared, biased by `bias` and noisier (weaker
+    excitation)."""
     rng = np.random.default_rng(seed)
-    t = np.arange(0.25, 200.0, 0.5)
+    t = np.arange(0.25, end, 0.5)
     inside = (t > GAP[0]) & (t < GAP[1])
     noise = rng.normal(0.0, 0.05, t.size) * np.where(inside, 3.0, 1.0)
-    theta = (5.0 + 1.0 * (t >= t_break) + np.where(inside, bias, 0.0) + noise)[:, None]
+    change = 0.03 * np.maximum(t - t_break, 0.0) if wear else 1.0 * (t >= t_break)
+    theta = (5.0 + change + np.where(inside, bias, 0.0) + noise)[:, None]
     var = np.where(inside, 9.0, 1.0)[:, None] * 0.05 ** 2
     return t, theta, var, ~inside[:, None]
 
@@ -52,6 +55,29 @@ def test_a_break_inside_a_stretch_not_compared_is_dated_by_its_estimates(seed, t
                            variance=var, settings=_settings())
     assert blind.alarms[0].onset == pytest.approx(0.5 * (GAP[0] + GAP[1]), abs=0.5)
     assert blind.alarms[0].onset_interval[1] - blind.alarms[0].onset_interval[0] > 35.0
+
+
+def test_the_stretch_tells_a_break_from_a_wear_that_the_compared_samples_cannot():
+    """A break at 121.3 s in the 40-s stretch, and the recording ending 6 s after it:
+    the compared samples alone fit step and ramp alike in 3 of 8 seeds (measured:
+    `change`); the stretch's estimates fit the step far better. A wear from 110 s
+    through the stretch stays a wear."""
+    undecided = 0
+    for seed in range(1, 9):
+        t, theta, var, compared = _run(seed, 121.3, end=146.0)
+        res = replay_monitor(t, theta, LABELS, variance=var, settings=_settings(),
+                             compared=compared)
+        assert [str(a.kind) for a in res.alarms] == ["break"], seed
+        assert res.alarms[0].distinguishable
+        assert abs(res.alarms[0].onset - 121.3) <= 0.75
+        blind = replay_monitor(t, theta, LABELS, excitation=compared.astype(float),
+                               variance=var, settings=_settings())
+        undecided += str(blind.alarms[0].kind) == "change"
+        t, theta, var, compared = _run(seed, 110.0, end=146.0, wear=True)
+        res = replay_monitor(t, theta, LABELS, variance=var, settings=_settings(),
+                             compared=compared)
+        assert [str(a.kind) for a in res.alarms] == ["wear"], seed
+    assert undecided >= 2
 
 
 def test_the_stream_dates_the_step_as_the_batch_does_and_keeps_it_across_a_restart():
@@ -93,21 +119,21 @@ def test_dating_takes_a_common_bias_and_prefers_biases_under_half_the_step():
     # a common bias of a quarter of the step still dates the step between the samples
     for bias in (-0.25, 0.0, 0.25):
         x = 1.0 + bias + np.where(t >= 24.0, 1.0, 0.0) + wiggle
-        onset, low, high = date_step_in_gap(10.0, 30.0, t, x, var, 1.0, 2.0)
+        onset, low, high, _ = date_step_in_gap(10.0, 30.0, t, x, var, 1.0, 2.0)
         assert onset == 23.5 and low >= 22.0 and high <= 25.0
     # all samples at the before level: the step is after them (not before, which a
     # free bias of a whole step would fit as well)
     x = 1.0 + wiggle[:5]
-    onset, low, high = date_step_in_gap(10.0, 30.0, t[:5], x, var[:5], 1.0, 2.0)
+    onset = date_step_in_gap(10.0, 30.0, t[:5], x, var[:5], 1.0, 2.0).onset
     assert onset == pytest.approx(0.5 * (t[4] + 30.0))
     # ... at the after level: before them
-    onset, _, _ = date_step_in_gap(10.0, 30.0, t[:5], x + 1.0, var[:5], 1.0, 2.0)
+    onset = date_step_in_gap(10.0, 30.0, t[:5], x + 1.0, var[:5], 1.0, 2.0).onset
     assert onset == pytest.approx(0.5 * (10.0 + t[0]))
     # a downward step, weighted: one wild, uncertain sample does not move the date
     x = 2.0 - np.where(t >= 17.0, 1.0, 0.0) + wiggle
     x[3], v = 9.0, var.copy()
     v[3] = 100.0
-    assert date_step_in_gap(10.0, 30.0, t, x, v, 2.0, 1.0)[0] == 16.5
+    assert date_step_in_gap(10.0, 30.0, t, x, v, 2.0, 1.0).onset == 16.5
     # nothing set aside in the gap, or no step: no dating
     assert date_step_in_gap(10.0, 11.0, t, x, var, 2.0, 1.0) is None
     assert date_step_in_gap(10.0, 30.0, t, x, var, 1.0, 1.0) is None
