@@ -23,10 +23,10 @@ from .classify import (
     ChangeFit,
     FaultKind,
     GapDating,
+    date_ramp_in_gap,
     date_step_in_gap,
     fit_change,
     fit_line,
-    ramp_misfit_in_gap,
 )
 from .determination import CauseTable, determine
 from .rul import remaining_useful_life
@@ -408,16 +408,20 @@ class AlarmBook:
         gap = (float(window.t[k - 1]), float(window.t[k]), window.aside_t[late],
                window.aside_x[late],
                window.aside_w[late] * baseline.reference.long_run_std ** 2)
-        dated = date_step_in_gap(*gap, fit.step_before, fit.step_after,
-                                 confidence=self.settings.confidence)
-        ramp = None if dated is None else ramp_misfit_in_gap(*gap, fit)
-        if dated is None or ramp is None:
+        conf = self.settings.confidence
+        step = date_step_in_gap(*gap, fit.step_before, fit.step_after, confidence=conf)
+        ramp = None if step is None else date_ramp_in_gap(*gap, fit, confidence=conf)
+        if step is None or ramp is None:
             return fit, None, lam
-        lam += ramp - dated.rss
+        lam += ramp.rss - step.rss
         kind = FaultKind.BREAK if lam > 0.0 else FaultKind.WEAR
         if kind is not fit.kind:
             fit = self._fit(window, baseline, model=kind)
-        return fit, dated if kind is FaultKind.BREAK else None, lam
+        if kind is FaultKind.BREAK:
+            return fit, step, lam
+        # a ramp that the compared samples start just before the stretch may have
+        # begun inside it: dated there
+        return fit, ramp if fit.ramp_onset == gap[0] else None, lam
 
     def _settings(self, baseline: ChannelBaseline) -> dict[str, object]:
         s = self.settings
@@ -485,7 +489,8 @@ class AlarmBook:
             onset = dated.onset
             onset_interval = (
                 fit.onset_low if fit.onset_low < window.t[k - 1] else dated.onset_low,
-                fit.onset_high if fit.onset_high > window.t[k] else dated.onset_high)
+                fit.onset_high if fit.onset_high > window.t[k] else
+                max(dated.onset_high, fit.onset_high if wear else -math.inf))
         distinguishable = abs(lam) >= float(chi2.ppf(self.settings.confidence, 1))
         life = None
         if wear:

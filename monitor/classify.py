@@ -422,25 +422,45 @@ def date_step_in_gap(
                      float(right[within].max()), float(rss[best]))
 
 
-def ramp_misfit_in_gap(
+def date_ramp_in_gap(
     t_before: float,
     t_after: float,
     aside_t: FloatArray,
     aside_x: FloatArray,
     aside_var: FloatArray,
     fit: ChangeFit,
-) -> float | None:
-    """The penalized weighted RSS of the set-aside samples in (t_before, t_after) about
-    the ramp of `fit` (level ramp_before, rising by slope from ramp_onset), with the
-    common bias and its prior of :func:`date_step_in_gap` (scaled by the step's size,
-    so that the two are compared alike); None where that function dates nothing."""
+    *,
+    confidence: float = 0.99,
+) -> GapDating | None:
+    """The ramp's counterpart of :func:`date_step_in_gap`, for the same stretch.
+
+    The ramp of `fit` (level ramp_before, rising by slope from ramp_onset) sets the
+    levels at the stretch's ends: a = ramp_before before it and L, the ramp's level at
+    t_after, after it. Inside, the rise may have begun at any set-aside sample's time
+    tau (or at t_before), with the same freedom as the step's boundary:
+
+        x_i = c + a + (L - a) (t_i - tau)^+ / (t_after - tau) + e_i,
+
+    with the common bias c and its prior of :func:`date_step_in_gap` (scaled by the
+    step's size, so that both models are penalized alike). Returns the best tau, the
+    span of the taus whose RSS is within chi2_{1, confidence} of the best, and that
+    RSS; None where :func:`date_step_in_gap` dates nothing.
+    """
     ts, xs, w = _aside_in(t_before, t_after, aside_t, aside_x, aside_var)
     delta = fit.step_after - fit.step_before
     if ts.size == 0 or not delta:
         return None
-    r = xs - fit.ramp_before - fit.slope * np.maximum(ts - fit.ramp_onset, 0.0)
-    wr = float(np.sum(w * r))
-    return float(np.sum(w * r * r)) - wr * wr / (float(np.sum(w)) + _bias_prior(delta))
+    a = fit.ramp_before
+    rise = fit.slope * max(t_after - fit.ramp_onset, 0.0)
+    tau = np.concatenate(([t_before], ts))                      # (m + 1,)
+    frac = np.maximum(ts[None, :] - tau[:, None], 0.0) / (t_after - tau)[:, None]
+    r = xs[None, :] - a - rise * frac                          # (m + 1, m)
+    wr = r @ w
+    rss = (r * r) @ w - wr * wr / (float(np.sum(w)) + _bias_prior(delta))
+    best = int(np.argmin(rss))
+    within = rss <= rss[best] + float(chi2.ppf(confidence, 1))
+    return GapDating(float(tau[best]), float(tau[within].min()), float(tau[within].max()),
+                     float(rss[best]))
 
 
 def fit_line(

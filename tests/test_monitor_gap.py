@@ -80,6 +80,26 @@ def test_the_stretch_tells_a_break_from_a_wear_that_the_compared_samples_cannot(
     assert undecided >= 2
 
 
+def test_a_wear_that_begins_inside_the_stretch_is_no_break_and_is_dated_there():
+    """The ramp gets the step's freedom inside the stretch (its rise may begin at any
+    set-aside sample): with the ramp only as the compared samples place it, a wear
+    from 125 s read as a break in 3 of 8 seeds of a 146-s recording (measured)."""
+    for seed in range(1, 9):
+        t, theta, var, compared = _run(seed, 125.0, end=146.0, wear=True)
+        res = replay_monitor(t, theta, LABELS, variance=var, settings=_settings(),
+                             compared=compared)
+        assert [str(a.kind) for a in res.alarms] == ["wear"], seed
+        t, theta, var, compared = _run(seed, 125.0, end=160.0, wear=True)
+        res = replay_monitor(t, theta, LABELS, variance=var, settings=_settings(),
+                             compared=compared)
+        assert [str(a.kind) for a in res.alarms] == ["wear"], seed
+        # dated inside the stretch (measured 122-132 s; the compared samples alone
+        # start it at the stretch's beginning, 100 s)
+        a = res.alarms[0]
+        assert abs(a.onset - 125.0) <= 8.0, seed
+        assert a.onset_interval[0] <= 125.0 <= a.onset_interval[1]
+
+
 def test_the_stream_dates_the_step_as_the_batch_does_and_keeps_it_across_a_restart():
     t, theta, var, compared = _run(7, 121.3)
     batch = replay_monitor(t, theta, LABELS, variance=var, settings=_settings(),
