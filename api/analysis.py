@@ -108,7 +108,10 @@
    baseline, :func:`baseline_steadiness`), and when the baseline resolves only changes
    of more than :data:`RESOLUTION_FACTOR` smallest changes of a parameter (half its value,
    at the default 10 %: ``unresolved`` = {parameter: detectable_change, min_change,
-   baseline_factor}; no alarm then does not mean healthy); ``not_excited`` (``not_excited`` =
+   baseline_factor}; no alarm then does not mean healthy), and when a parameter's trend
+   has moved from its baseline by more than the smallest change, significantly, with no
+   alarm (``drift`` = {parameter: change, min_change, detectable_change},
+   :func:`drifted_parameters`); ``not_excited`` (``not_excited`` =
    {parameter: since}) when the latest trusted estimate is older than
    ``stale_after``; ``model_mismatch`` where the model check (:mod:`api.model_check`,
    on the baseline's batch fits) fails, and ``not_modelled`` for serial arms read
@@ -1111,8 +1114,58 @@ def trusted_health(health: dict, result: object, channels: Sequence[Channel],
                     f"{worst['baseline_factor']:.0f} times as long (or steadier motion, "
                     "windows whose estimates scatter less) is needed")
         h["parameters"] = _with_detectable_change(h.get("parameters"), result, chans)
+        if status in ("healthy", "not_excited"):
+            drift = drifted_parameters(h["parameters"], result, chans,
+                                       config.monitor.confidence)
+            if drift:
+                status = "not_enough_baseline"
+                h["drift"] = drift
+                h["baseline_needed"] = None
+                h["recording_needed"] = None
+                h["reason"] = (
+                    "the trend of " + ", ".join(
+                        f"{k} moved by {u['change']:+.3g} from its baseline, more than "
+                        f"the smallest change {u['min_change']:.3g}, below the "
+                        f"{u['detectable_change']:.3g} the baseline resolves"
+                        for k, u in drift.items())
+                    + ": a fault or the baseline's scatter, not told apart; no alarm "
+                    "does not mean healthy (a longer or steadier baseline resolves more)")
         h["status"] = status
         out[axis] = h
+    return out
+
+
+def drifted_parameters(params: object, result: object,
+                       chans: Sequence[tuple[int, Channel]], confidence: float
+                       ) -> dict[str, dict[str, float]]:
+    """Calibrated parameters whose latest trend level lies more than the smallest change
+    from the baseline, and significantly so (beyond z_{(1 + confidence) / 2} times the
+    std of level minus baseline mean: the trend's level std and the baseline mean's
+    long-run error), without an alarm: a change the baseline does not resolve, so
+    neither a fault nor "healthy" can be said. {parameter: change, min_change,
+    detectable_change}."""
+    if not isinstance(params, Mapping) or result is None or result.baseline is None:
+        return {}
+    from scipy.stats import norm
+
+    z = float(norm.ppf(0.5 + 0.5 * confidence))
+    out = {}
+    for _, ch in chans:
+        ph = params.get(ch.parameter)
+        if ch.key not in result.baseline.keys or not isinstance(ph, Mapping):
+            continue
+        level, base = ph.get("level"), ph.get("baseline")
+        cb = result.baseline.channel(ch.key)
+        d = cb.design
+        if level is None or base is None or not abs(level - base) > d.min_change:
+            continue
+        ref = cb.reference
+        std = math.hypot(ph.get("level_std") or 0.0,
+                         ref.long_run_std / math.sqrt(max(ref.n_samples, 1)))
+        if not abs(level - base) > z * std:
+            continue
+        out[ch.parameter] = {"change": float(level - base), "min_change": float(d.min_change),
+                             "detectable_change": float(d.min_change_used)}
     return out
 
 

@@ -88,6 +88,8 @@ class ParameterHealth:
     baseline_needed : float or None
         Seconds of excited recording its calibration still needs [s] (None: ready,
         or more data would not help; see `reason`).
+    level_std : float or None
+        Standard deviation of the trend's level [parameter unit].
     reason : str or None
         Why it is not calibrated.
     """
@@ -107,6 +109,8 @@ class ParameterHealth:
     stale_after: float | None = None
     baseline_needed: float | None = None
     reason: str | None = None
+    #: std of the trend's level [parameter unit]
+    level_std: float | None = None
 
     def age(self, t: float | None) -> float | None:
         """Seconds since the latest trusted sample (or since the unexcited stretch
@@ -140,8 +144,8 @@ class ParameterHealth:
             "status": str(self.status(t)),
             "kind": str(self.kind),
             "ready": self.ready,
-            **{k: _clean(getattr(self, k)) for k in ("value", "level", "slope", "slope_std",
-                                                     "excitation", "baseline")},
+            **{k: _clean(getattr(self, k)) for k in ("value", "level", "level_std", "slope",
+                                                     "slope_std", "excitation", "baseline")},
             "alarm_id": self.alarm_id,
             "t_trusted": _clean(self.t_trusted),
             "stale": self._stale(t),

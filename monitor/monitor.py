@@ -721,6 +721,7 @@ class Monitor:
                 level=None if ts is None else ts.level,
                 slope=None if ts is None else ts.slope,
                 slope_std=None if ts is None else ts.slope_std,
+                level_std=None if ts is None else ts.level_std,
                 excitation=None if not math.isfinite(d.excitation) else d.excitation,
                 baseline=None if cb is None else cb.reference.mean,
                 alarm_id=d.alarm_id,

@@ -19,6 +19,7 @@ smallest change is 1.0 N), no alarm.
 from __future__ import annotations
 
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -330,3 +331,37 @@ def test_motion_cycle_is_the_whole_repetition() -> None:
     # baseline to a cycle, so a part is harmless
     part = motion_cycle(table(speed[:48], t_end[:48]))
     assert part is None or part <= 6.0
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_a_trend_moved_below_the_detectable_change_is_not_called_healthy(seed) -> None:
+    """A Coulomb estimate (10 N, AR(1) scatter of 0.5 N, phi 0.8) dropping by 2 N at
+    35 s of a 60-s record, after a 20-s baseline: the CUSUM resolves only 1.7-5.2
+    smallest changes (1 N) here, and raises an alarm in 3 of the 8 seeds (measured).
+    Where it does not, the trend's level has moved by more than the smallest change,
+    significantly: analyze must not read "healthy" (tuning 19 of the recordings set
+    said healthy to a 27 % Coulomb drop). The healthy twin reports no drift."""
+    from scipy.signal import lfilter
+
+    from api.analysis import drifted_parameters
+    from monitor import MonitorSettings, monitored_channels, replay_monitor
+
+    settings = MonitorSettings(parameters=("coulomb",), sample_period=None,
+                               baseline_duration=20.0)
+    chans = list(enumerate(monitored_channels(["coulomb_x"], ("coulomb",))))
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.25, 60.0, 0.5)
+    noise = lfilter([0.6], [1.0, -0.8], rng.normal(0.0, 0.5, t.size))
+    for drop in (0.0, 2.0):
+        with warnings.catch_warnings():  # a short baseline's design may warn
+            warnings.simplefilter("ignore", RuntimeWarning)
+            res = replay_monitor(t, (10.0 + noise - drop * (t >= 35.0))[:, None],
+                                 ["coulomb_x"], settings=settings)
+        params = res.health.to_dict()["health"]["x"]["parameters"]
+        drift = drifted_parameters(params, res, chans, 0.95)
+        if drop == 0.0:
+            assert res.alarms == () and drift == {}
+        elif not res.alarms:
+            # the trend lags the step: measured -1.04 to -2.0 N
+            assert -2.7 < drift["coulomb"]["change"] < -drift["coulomb"]["min_change"]
+            assert drift["coulomb"]["min_change"] == pytest.approx(1.0, rel=0.1)  # 10 % of the mean
