@@ -292,3 +292,40 @@ def test_variances_after_the_baseline_are_floored_by_their_information_as_analyz
     both = st._floor(np.vstack((base_var, later_var)), np.vstack((base_exc, later_exc)),
                      np.zeros((6, 1), dtype=bool), from_start=True)
     np.testing.assert_allclose(both[:, 0], [1.0, 1.1, 0.9, 1.0, 9.0, 0.5])
+
+
+@pytest.mark.slow
+def test_a_break_at_speeds_the_baseline_never_saw_is_dated_alike_by_stream_and_analyze(
+        tmp_path) -> None:
+    """A 60-s mix (PD + feed-forward; circle, moves, multi-sine every 40 s) whose y
+    viscous friction rises by 68 % at 37.3 s, inside the multi-sine segment: with a
+    12-s baseline (the circle and moves only) 64 % of the later windows lie outside the
+    operating range and are not compared. Their estimates now date the break (36.75 s
+    measured; the stretch's middle, 33.0 s, before) in the stream as in analyze."""
+    from api.testset import RecordingCase, RecordingFault, generate_recording
+    from plant.recording import write_recording
+
+    case = RecordingCase(controller="pd_ff", trajectory="mixed", duration=60.0, seed=2,
+                         fault=RecordingFault(kind="break", axis="y", parameter="viscous",
+                                              onset=37.3, size=0.68))
+    samples, _ = generate_recording(case)
+    path = tmp_path / "mix.parquet"
+    write_recording(samples, path)
+    config = machine_config_from_mapping({
+        "identification": {"window": 0.5}, "baseline": {"duration": 12.0},
+        "model": {"spatial_frequency": 2.0 * np.pi / 0.12}})
+    report = analyze([path], machine_config=config, workers=1)
+    st = MachineState(config=config)
+    for body in batches(samples, 1000):
+        st.ingest_samples(np.array(body["t"]), body["axes"])
+    assert report.baseline["operating_range"]["outside_share"] > 0.5  # measured 0.64
+    got, want = st.health({})["all_alarms"], report.alarms
+    assert [(a["axis"], a["parameter"], a["kind"]) for a in want] == [("y", "viscous",
+                                                                       "break")]
+    assert [(a["axis"], a["parameter"], a["kind"]) for a in got] == [("y", "viscous",
+                                                                      "break")]
+    assert got[0]["onset"] == want[0]["onset"]
+    assert got[0]["onset_interval"] == want[0]["onset_interval"]
+    assert abs(want[0]["onset"] - 37.3) <= 1.0
+    lo, hi = want[0]["onset_interval"]
+    assert lo <= 37.3 <= hi and hi - lo <= 2.0
