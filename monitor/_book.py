@@ -392,8 +392,9 @@ class AlarmBook:
                           earliest=baseline.t_end, model=model)
 
     def _with_gap(self, window: Window, baseline: ChannelBaseline, fit: ChangeFit
-                  ) -> tuple[ChangeFit, GapDating | None, float]:
-        """The fit, the step's date and Lambda = RSS_ramp - RSS_step, with the samples set
+                  ) -> tuple[ChangeFit, GapDating | None, float, tuple[float, float]]:
+        """The fit, its date inside the gap, Lambda = RSS_ramp - RSS_step, and the times
+        of the compared samples around the gap, with the samples set
         aside between the compared samples around the best step
         (:func:`monitor.classify.date_step_in_gap`) where there are any: they date the
         step, and their misfit to each model adds to Lambda (the kind may change; the
@@ -403,7 +404,7 @@ class AlarmBook:
         lam = 2.0 * fit.log_likelihood_ratio
         k = int(np.searchsorted(window.t, fit.step_onset))
         if not window.aside_t.size or not 0 < k < window.t.size:
-            return fit, None, lam
+            return fit, None, lam, (math.nan, math.nan)
         late = window.aside_t >= baseline.t_end
         gap = (float(window.t[k - 1]), float(window.t[k]), window.aside_t[late],
                window.aside_x[late],
@@ -412,16 +413,16 @@ class AlarmBook:
         step = date_step_in_gap(*gap, fit.step_before, fit.step_after, confidence=conf)
         ramp = None if step is None else date_ramp_in_gap(*gap, fit, confidence=conf)
         if step is None or ramp is None:
-            return fit, None, lam
+            return fit, None, lam, (math.nan, math.nan)
         lam += ramp.rss - step.rss
         kind = FaultKind.BREAK if lam > 0.0 else FaultKind.WEAR
         if kind is not fit.kind:
             fit = self._fit(window, baseline, model=kind)
         if kind is FaultKind.BREAK:
-            return fit, step, lam
+            return fit, step, lam, gap[:2]
         # a ramp that the compared samples start just before the stretch may have
         # begun inside it: dated there
-        return fit, ramp if fit.ramp_onset == gap[0] else None, lam
+        return fit, ramp if fit.ramp_onset == gap[0] else None, lam, gap[:2]
 
     def _settings(self, baseline: ChannelBaseline) -> dict[str, object]:
         s = self.settings
@@ -477,20 +478,21 @@ class AlarmBook:
                 "assessed": False,
             }
             return fields, onset_n
-        fit, dated, lam = self._with_gap(window, baseline, fit)
+        fit, dated, lam, (t_before, t_after) = self._with_gap(window, baseline, fit)
         post = window.t >= fit.onset
         onset_fit_n = int(window.n[post][0]) if post.any() else int(window.n[-1])
         wear = fit.kind is FaultKind.WEAR
         onset, onset_interval = fit.onset, (fit.onset_low, fit.onset_high)
         if dated is not None:
-            # the dated span replaces the gap's; other compared boundaries within the
-            # fit's interval stay in it
-            k = int(np.searchsorted(window.t, fit.step_onset))
+            # the dated span replaces the gap's; the fit's other candidates within its
+            # interval stay in it (a step's beyond the gap, a ramp's at any later start)
             onset = dated.onset
-            onset_interval = (
-                fit.onset_low if fit.onset_low < window.t[k - 1] else dated.onset_low,
-                fit.onset_high if fit.onset_high > window.t[k] else
-                max(dated.onset_high, fit.onset_high if wear else -math.inf))
+            low = fit.onset_low if fit.onset_low < t_before else dated.onset_low
+            if wear:
+                high = max(dated.onset_high, fit.onset_high)
+            else:
+                high = fit.onset_high if fit.onset_high > t_after else dated.onset_high
+            onset_interval = (low, high)
         distinguishable = abs(lam) >= float(chi2.ppf(self.settings.confidence, 1))
         life = None
         if wear:
