@@ -275,15 +275,22 @@ def analyze(
                      reference=None if reference is None else tuple(float(x) for x in reference),
                      span=span)
 
-    # pass 1: excitation reference from the start of the first run (long enough to fit)
+    # pass 1: excitation reference from the start of the first run (long enough to fit):
+    # its configured baseline stretch where shorter and long enough to fit, as the
+    # service takes it (an estimate's excitation is then relative to the baseline's)
     reference = None
     ref_run = None
+    spans = [config.reference_duration]
+    if config.baseline_duration is not None and config.baseline_duration < spans[0]:
+        spans.insert(0, float(config.baseline_duration))
     for source in sources:
-        ref_run = run_tasks([task(source, reference=None, span=config.reference_duration,
-                                   window=None)], scheduler=scheduler, workers=1,
-                             progress=None)[0]
-        if isinstance(ref_run, RunEstimates):
-            reference = ref_run.reference
+        for span in spans:
+            ref_run = run_tasks([task(source, reference=None, span=span, window=None)],
+                                scheduler=scheduler, workers=1, progress=None)[0]
+            if isinstance(ref_run, RunEstimates):
+                reference = ref_run.reference
+                break
+        if reference is not None:
             break
     if reference is None:
         msg = (f"no recording is long enough for identification; {sources[0].path}: "
@@ -849,9 +856,10 @@ def _monitor(table: EstimateTable, runs: Sequence[RunEstimates], offsets: FloatA
     std = table.std
     # a parameter without information in a window (infinite std) counts as not excited
     bad = ~np.isfinite(std)
-    outside, ranges = outside_operating_range(table, axes, baseline_n)
-    # estimates outside the operating range are not compared, but date a step among them
     excitation = np.where(bad, 0.0, table.excitation)
+    # estimates outside the operating range are not compared, but date a step among them
+    outside, ranges = outside_operating_range(table, axes, baseline_n, excitation,
+                                              config.monitor.excitation_threshold)
     variance = information_floor(np.where(bad, 0.0, std * std), table.excitation, bad,
                                   baseline_n, config.monitor.excitation_threshold)
     base_end_t = float(table.t_history[baseline_n - 1])
@@ -1353,32 +1361,53 @@ def _gate_on_model(health: dict, alarms: list, runs: Sequence[RunEstimates], kin
 RANGE_TOLERANCE = 1.1
 
 
-def outside_operating_range(table: EstimateTable, axes: Sequence[str],
-                             baseline_n: int) -> tuple[FloatArray, dict[str, object]]:
-    """Estimates after the baseline whose RMS speed lies outside the baseline's range
-    (widened by RANGE_TOLERANCE): the (n_rows, n_params) mask of their parameters, and
-    the range with the share of later estimates outside it.
+def outside_operating_range(table: EstimateTable, axes: Sequence[str], baseline_n: int,
+                             excitation: FloatArray | None = None,
+                             threshold: float = 0.05) -> tuple[FloatArray, dict[str, object]]:
+    """Estimates after the baseline outside the operating range it saw: the
+    (n_rows, n_params) mask of their parameters not to compare, and the range with the
+    share of later estimates outside it.
 
-    Where the model fits only approximately (a friction term it leaves out, such as the
-    sqrt term of the default model), the coefficients it fits depend on the speed:
-    compared at a speed the healthy baseline never saw, they would move without any
-    fault. Such estimates are not compared (the monitor treats them as not excited,
-    and health says so)."""
+    - **Speed:** an estimate whose RMS speed lies outside the baseline's range (widened
+      by RANGE_TOLERANCE), all its parameters. Where the model fits only approximately
+      (a friction term it leaves out, such as the sqrt term of the default model), the
+      coefficients it fits depend on the speed: compared at a speed the healthy
+      baseline never saw, they would move without any fault.
+    - **Excitation** (`excitation` (n_rows, n_params), zero where not excited): a
+      parameter excited (at least `threshold`) less than the least its baseline's
+      excited estimates were (over RANGE_TOLERANCE). The model's error moves an
+      estimate the more, the less information its window has on it: a 12-s circle's
+      baseline held Coulomb estimates at excitation 0.076 and above; a later
+      point-to-point move gave one at 0.055, with its axis's inertia and viscous
+      unexcited, 2.5 N (4 long-run stds) below the baseline, and a wear alarm.
+
+    Such estimates are not compared (the monitor keeps them aside, and health says so
+    while no other estimate is compared)."""
     mask = np.zeros(table.theta.shape, dtype=bool)
+    if baseline_n < 1 or baseline_n >= table.n_rows:
+        return mask, {}
+    out_info: dict[str, object] = {}
     speed = table.speed
-    if speed is None or baseline_n < 1 or baseline_n >= table.n_rows:
-        return mask, {}
-    base = speed[:baseline_n]
+    base = speed[:baseline_n] if speed is not None else np.zeros(0)
     base = base[np.isfinite(base)]
-    if base.size == 0:
-        return mask, {}
-    lo, hi = float(base.min()) / RANGE_TOLERANCE, float(base.max()) * RANGE_TOLERANCE
-    later = speed[baseline_n:]
-    out = ~((later >= lo) & (later <= hi))
-    mask[baseline_n:, :] = out[:, None]
-    return mask, {"speed_low": lo, "speed_high": hi,
-                  "outside_share": float(np.mean(out)) if out.size else 0.0,
-                  "t_outside": [float(x) for x in table.t_history[baseline_n:][out][:1]]}
+    if base.size:
+        lo, hi = float(base.min()) / RANGE_TOLERANCE, float(base.max()) * RANGE_TOLERANCE
+        later = speed[baseline_n:]
+        out = ~((later >= lo) & (later <= hi))
+        mask[baseline_n:, :] = out[:, None]
+        out_info = {"speed_low": lo, "speed_high": hi,
+                    "outside_share": float(np.mean(out)) if out.size else 0.0,
+                    "t_outside": [float(x) for x in table.t_history[baseline_n:][out][:1]]}
+    if excitation is not None:
+        e = np.nan_to_num(np.asarray(excitation, dtype=np.float64), nan=0.0)
+        eb = np.where(e[:baseline_n] >= threshold, e[:baseline_n], np.inf)
+        least = eb.min(axis=0) / RANGE_TOLERANCE
+        low = (e[baseline_n:] >= threshold) & (e[baseline_n:] < least)
+        mask[baseline_n:] |= low
+        out_info["excitation_low"] = {str(k): float(v) for k, v in
+                                      zip(table.labels, least, strict=True)
+                                      if np.isfinite(v)} if hasattr(table, "labels") else {}
+    return mask, out_info
 
 
 def _channel_unit(parameter: str, axis: str, unit_of: Mapping[str, str]) -> str | None:

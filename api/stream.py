@@ -319,8 +319,8 @@ class MachineState:
         speed = self._window_speed(w.t_start)
         if self.monitor is not None:
             var = self._floor(var, exc, bad)
-            outside = self._outside_range(t_mid, speed)
-            self._remember(t_mid, w.theta, np.where(outside[:, None], 0.0, exc), var, speed)
+            outside = self._outside_range(t_mid, speed, exc)
+            self._remember(t_mid, w.theta, np.where(outside, 0.0, exc), var, speed)
             changed = self._monitor_rows(t_mid, w.theta, exc, var, outside)
         else:
             changed = self._calibrate((w.t_start, w.t_end, t_mid, w.theta, exc, var, speed,
@@ -355,10 +355,10 @@ class MachineState:
                                causes=self.config.causes, axes=self.axes)
         self.pending = []
         self._remember(t_mid[:n], theta[:n], exc[:n], var[:n], speed[:n])
-        outside = np.zeros(t_mid.size, dtype=bool)
-        if t_mid.size > n:  # the windows past the baseline: compared only at speeds it saw
-            outside[n:] = self._outside_range(t_mid[n:], speed[n:])
-            self._remember(t_mid[n:], theta[n:], np.where(outside[n:, None], 0.0, exc[n:]),
+        outside = np.zeros(theta.shape, dtype=bool)
+        if t_mid.size > n:  # the windows past the baseline: compared only where it saw
+            outside[n:] = self._outside_range(t_mid[n:], speed[n:], exc[n:])
+            self._remember(t_mid[n:], theta[n:], np.where(outside[n:], 0.0, exc[n:]),
                            var[n:], speed[n:])
         return self._monitor_rows(t_mid, theta, exc, var, outside)
 
@@ -440,9 +440,10 @@ class MachineState:
                 keep = np.r_[0:first, first + extra:size]
                 self.hist.update({k: self.hist[k][keep] for k in keys})
 
-    def _outside_range(self, t: FloatArray, speed: FloatArray) -> FloatArray:
-        """Windows (after the baseline) at an RMS speed the baseline did not see:
-        api.analysis' operating-range check; they count as not excited."""
+    def _outside_range(self, t: FloatArray, speed: FloatArray, exc: FloatArray) -> FloatArray:
+        """(n, n_params) parameters of windows (after the baseline) not to compare: at an
+        RMS speed the baseline did not see, or excited less than its baseline's estimates
+        were (api.analysis' operating-range check); the monitor keeps them aside."""
         from types import SimpleNamespace
 
         from .analysis import outside_operating_range
@@ -451,12 +452,18 @@ class MachineState:
         old = self.hist["speed"][self.base_n:]
         all_speed = np.concatenate((base, old, speed))
         t_all = np.concatenate((self.hist["t"], t))
-        table = SimpleNamespace(speed=all_speed, theta=np.zeros((all_speed.size, 1)),
-                                n_rows=all_speed.size, t_history=t_all)
-        mask, ranges = outside_operating_range(table, self.axes, self.base_n)
+        base_exc = self.base_info[1]
+        n_par = base_exc.shape[1]
+        # only the baseline's excitation is read: the windows between are left unmasked
+        all_exc = np.vstack((base_exc, np.zeros((old.size, n_par)), exc))
+        table = SimpleNamespace(speed=all_speed, theta=np.zeros((all_speed.size, n_par)),
+                                n_rows=all_speed.size, t_history=t_all,
+                                labels=self.stream.spec.param_labels)
+        thr = monitor_settings(self.config).excitation_threshold
+        mask, ranges = outside_operating_range(table, self.axes, self.base_n, all_exc, thr)
         if ranges:
             self.operating_range = ranges
-        return mask[all_speed.size - speed.size:, 0]
+        return mask[all_speed.size - speed.size:]
 
     def _derived_stale_after(self, t: FloatArray, exc: FloatArray, var: FloatArray,
                              settings) -> float:  # noqa: ANN001
@@ -534,19 +541,18 @@ class MachineState:
 
     def _monitor_rows(self, t: FloatArray, theta: FloatArray, exc: FloatArray | None,
                       var: FloatArray | None, outside: FloatArray | None = None) -> list:
-        """Feed windows to the monitor; `outside` (n,): windows outside the operating
-        range, not compared (analyze's ``compared``)."""
+        """Feed windows to the monitor; `outside` (n, n_params): parameters outside the
+        operating range, not compared (analyze's ``compared``)."""
         changed: dict[str, object] = {}
         mon = self.monitor
-        n_par = theta.shape[1]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             for i in range(t.shape[0]):  # the monitor is a streaming detector: one sample
                 rep = mon.update(float(t[i]), theta[i],
                                  excitation=None if exc is None else exc[i],
                                  variance=None if var is None else var[i],
-                                 compared=None if outside is None or not outside[i]
-                                 else np.zeros(n_par, dtype=bool))
+                                 compared=None if outside is None or not outside[i].any()
+                                 else ~outside[i])
                 for a in rep.alarms:
                     changed[a.id] = a
         return list(changed.values())

@@ -223,6 +223,33 @@ def test_information_floor_raises_only_variances_below_their_information() -> No
     np.testing.assert_allclose(out[:, 1], [1.0, 1.0, 1.0, 1.0, 1.0])  # none below 0.5 / 0.5
 
 
+def test_operating_range_sets_aside_estimates_excited_less_than_the_baseline_saw() -> None:
+    """A later estimate is compared only at a speed and an excitation the baseline saw:
+    a parameter excited (>= the threshold) below the least excitation of the baseline's
+    excited estimates over RANGE_TOLERANCE is set aside; others, and parameters not
+    excited at all (the monitor's own gate), are not."""
+    from types import SimpleNamespace
+
+    from api.analysis import RANGE_TOLERANCE, outside_operating_range
+
+    speed = np.array([0.4, 0.5, 0.6, 0.5, 0.45, 0.9, 0.5, 0.5])
+    exc = np.array([[0.30, 1.0], [0.20, 0.04], [0.50, 0.9],       # baseline (3 rows)
+                    [0.10, 0.9], [0.03, 0.9], [0.50, 0.9], [0.19, 0.9],
+                    [0.20 / RANGE_TOLERANCE - 1e-9, 0.9]])
+    table = SimpleNamespace(speed=speed, theta=np.zeros(exc.shape), n_rows=8,
+                            t_history=np.arange(8.0), labels=("coulomb_x", "viscous_x"))
+    mask, info = outside_operating_range(table, ("x",), 3, exc, 0.05)
+    assert not mask[:3].any()                       # the baseline is always compared
+    # row 3: 0.10 < 0.20 / 1.1; row 4: not excited (left to the monitor); row 5: 0.9 m/s
+    # outside [0.4 / 1.1, 0.6 x 1.1], both parameters; row 6: 0.19 >= 0.182; row 7 just below
+    assert mask[3:, 0].tolist() == [True, False, True, False, True]
+    # viscous: the baseline's least excited estimate is 0.9 (0.04 is under the threshold)
+    assert mask[3:, 1].tolist() == [False, False, True, False, False]
+    assert info["excitation_low"] == pytest.approx({"coulomb_x": 0.20 / RANGE_TOLERANCE,
+                                                    "viscous_x": 0.9 / RANGE_TOLERANCE})
+    assert info["outside_share"] == pytest.approx(0.2)
+
+
 @pytest.mark.slow
 def test_long_varying_circle_healthy_has_no_alarm(tmp_path) -> None:
     """Healthy 120-s varying-speed circle, PID, seed 17 (h1's bench case): at the low-speed

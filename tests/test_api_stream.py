@@ -295,17 +295,24 @@ def test_variances_after_the_baseline_are_floored_by_their_information_as_analyz
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("seed", [1, 2])
 def test_a_break_at_speeds_the_baseline_never_saw_is_dated_alike_by_stream_and_analyze(
-        tmp_path) -> None:
+        tmp_path, seed: int) -> None:
     """A 60-s mix (PD + feed-forward; circle, moves, multi-sine every 40 s) whose y
     viscous friction rises by 68 % at 37.3 s, inside the multi-sine segment: with a
     12-s baseline (the circle and moves only) 64 % of the later windows lie outside the
     operating range and are not compared. Their estimates now date the break (36.75 s
-    measured; the stretch's middle, 33.0 s, before) in the stream as in analyze."""
+    measured; the stretch's middle, 33.0 s, before) in the stream as in analyze.
+
+    Seed 1 is the one where the service raised (and later cleared) a wear of x Coulomb
+    that analyze did not: a point-to-point window's Coulomb estimate at excitation
+    0.055, below the baseline's least (0.076), 2.5 N low. The excitation is now
+    relative to the baseline's motion in both, and such an estimate is not compared:
+    no alarm on x in either."""
     from api.testset import RecordingCase, RecordingFault, generate_recording
     from plant.recording import write_recording
 
-    case = RecordingCase(controller="pd_ff", trajectory="mixed", duration=60.0, seed=2,
+    case = RecordingCase(controller="pd_ff", trajectory="mixed", duration=60.0, seed=seed,
                          fault=RecordingFault(kind="break", axis="y", parameter="viscous",
                                               onset=37.3, size=0.68))
     samples, _ = generate_recording(case)
