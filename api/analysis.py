@@ -147,7 +147,7 @@ import numpy as np
 from estimator.identify import FilterSettings
 from monitor import Channel, MonitorSettings, monitored_channels, replay_monitor
 from monitor.channels import channel_values
-from monitor.health import FAULT_STATUSES
+from monitor.health import FAULT_STATUSES, not_compared_reason
 from monitor.reference import MIN_SAMPLES
 from plant.sources import (
     RecordingSource,
@@ -1072,9 +1072,10 @@ def trusted_health(health: dict, result: object, channels: Sequence[Channel],
                               "; record longer, with motion that moves every axis"))
         elif stale and since:
             status = "not_excited"
+            aside = {k for k, p in (h.get("parameters") or {}).items()
+                     if isinstance(p, Mapping) and p.get("outside_range")}
             h["reason"] = h.get("reason") or (
-                "not excited since " + ", ".join(f"{k}: t = {v:.6g} s" for k, v in
-                                                 since.items())
+                not_compared_reason(since, aside)
                 + f" (longer than stale_after = {after:.3g} s); the last trusted "
                 f"estimate is at t = {t_trusted:.6g} s" if t_trusted is not None else
                 "no trusted estimate after the baseline")

@@ -26,6 +26,7 @@ axis dict lists the unexcited parameters meanwhile. ``model_mismatch`` and
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -92,6 +93,9 @@ class ParameterHealth:
         Standard deviation of the trend's level [parameter unit].
     reason : str or None
         Why it is not calibrated.
+    outside_range : bool
+        Some estimates since `not_excited_since` were excited but not compared (the
+        caller's ``compared`` input: outside the operating range the baseline saw).
     """
 
     parameter: str
@@ -111,6 +115,8 @@ class ParameterHealth:
     reason: str | None = None
     #: std of the trend's level [parameter unit]
     level_std: float | None = None
+    #: estimates excited but not compared since not_excited_since (outside the range)
+    outside_range: bool = False
 
     def age(self, t: float | None) -> float | None:
         """Seconds since the latest trusted sample (or since the unexcited stretch
@@ -151,6 +157,7 @@ class ParameterHealth:
             "stale": self._stale(t),
             "stale_after": _clean(self.stale_after),
             "not_excited_since": _clean(self.not_excited_since),
+            "outside_range": self.outside_range,
             "baseline_needed": _clean(self.baseline_needed),
             "reason": self.reason,
         }
@@ -257,6 +264,27 @@ class Health:
         }
 
 
+def not_compared_reason(since: Mapping[str, float], outside: Iterable[str]) -> str:
+    """Why parameters have no trusted estimate lately: "not excited: P since t = ..."
+    and, for those whose estimates were excited but outside the operating range the
+    baseline saw, "not compared (outside the operating range ...): P since t = ...".
+
+    >>> print(not_compared_reason({"coulomb": 12.0, "viscous": 14.5}, {"viscous"}))
+    ... # doctest: +NORMALIZE_WHITESPACE
+    not excited: coulomb since t = 12 s; not compared (excited, but outside the
+    operating range the baseline saw): viscous since t = 14.5 s
+    """
+    out = set(outside)
+    parts = []
+    for label, names in (("not excited", [k for k in since if k not in out]),
+                         ("not compared (excited, but outside the operating range the "
+                          "baseline saw)", [k for k in since if k in out])):
+        if names:
+            parts.append(f"{label}: " + ", ".join(f"{k} since t = {since[k]:.6g} s"
+                                                  for k in names))
+    return "; ".join(parts)
+
+
 def axis_health(
     axis: str, parameters: tuple[ParameterHealth, ...], alarms: tuple[Alarm, ...],
     *, t: float | None = None,
@@ -298,10 +326,10 @@ def axis_health(
         reason = "baseline not calibrated: " + "; ".join(
             f"{p.parameter}: {p.reason or 'being collected'}" for p in unready)
     elif status is HealthStatus.NOT_EXCITED:
-        reason = "not excited: " + ", ".join(
-            f"{p.parameter} since t = {p.not_excited_since:.6g} s"
-            for p, st in zip(parameters, statuses, strict=True)
-            if st is HealthStatus.NOT_EXCITED)
+        gone = [p for p, st in zip(parameters, statuses, strict=True)
+                if st is HealthStatus.NOT_EXCITED]
+        reason = not_compared_reason({p.parameter: p.not_excited_since for p in gone},
+                                     {p.parameter for p in gone if p.outside_range})
     ready = [p for p in parameters if p.ready]
     trusted = [p.t_trusted for p in ready]
     after = [p.stale_after for p in ready if p.stale_after is not None]

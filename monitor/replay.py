@@ -474,10 +474,11 @@ def _batch_health(channels: Sequence[Channel], bins: _Bins, calibrated: list,
         value = float(bins.value[-1, c]) if m and not gated else math.nan
         exc = float(bins.excitation[-1, c]) if m else math.nan
         valid_idx = np.nonzero(bins.valid[:, c])[0]
-        since = None
+        since, outside = None, False
         if gated:
             first = int(valid_idx[-1]) + 1 if valid_idx.size else 0
             since = float(bins.t[first])
+            outside = bool(np.isfinite(bins.value[first:, c]).any())  # set aside
         if baseline is None:
             calib = {"baseline_needed": float(need[c]),
                      "reason": warmup_reason(elapsed, int(valid_idx.size), settings)}
@@ -496,6 +497,7 @@ def _batch_health(channels: Sequence[Channel], bins: _Bins, calibrated: list,
             t_trusted=float(bins.t[valid_idx[-1]]) if cb is not None and valid_idx.size
             else None,
             not_excited_since=since,
+            outside_range=outside,
             stale_after=None if cb is None else stale_after_for(cb, settings),
             **calib,
         ))

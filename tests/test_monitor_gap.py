@@ -157,3 +157,36 @@ def test_dating_takes_a_common_bias_and_prefers_biases_under_half_the_step():
     # nothing set aside in the gap, or no step: no dating
     assert date_step_in_gap(10.0, 11.0, t, x, var, 2.0, 1.0) is None
     assert date_step_in_gap(10.0, 30.0, t, x, var, 1.0, 1.0) is None
+
+
+@pytest.mark.parametrize("aside", [True, False])
+def test_health_says_not_compared_where_estimates_were_excited_but_set_aside(aside):
+    """A recording that ends 30 s into a stretch of motion the baseline never held: the
+    parameter has no trusted estimate for 30 s. Where its estimates there were excited
+    but not compared (``compared`` False) health says so, "not compared ... outside the
+    operating range", not "not excited"; where they were not excited, "not excited".
+    The stream and the batch replay agree."""
+    t, theta, var, compared = _run(5, 1e9, end=130.0)  # no change
+    exc = np.ones_like(theta)
+    if not aside:
+        exc[~compared] = 0.0
+        compared = np.ones_like(compared)
+    settings = MonitorSettings(parameters=("coulomb",), sample_period=None,
+                               baseline_duration=60.0, motion_correction=False,
+                               stale_after=5.0)
+    batch = replay_monitor(t, theta, LABELS, excitation=exc, variance=var,
+                           settings=settings, compared=compared)
+    mon = Monitor(LABELS, settings=settings)
+    for i in range(t.size):
+        mon.update(t[i], theta[i], excitation=exc[i], variance=var[i], compared=compared[i])
+    for h in (batch.health, mon.health()):
+        axis = h.axes[0]
+        p = axis.to_dict()["parameters"]["coulomb"]
+        assert str(axis.status) == "not_excited"
+        assert p["not_excited_since"] == pytest.approx(100.25)
+        assert p["outside_range"] is aside
+        if aside:
+            assert axis.reason == ("not compared (excited, but outside the operating range "
+                                   "the baseline saw): coulomb since t = 100.25 s")
+        else:
+            assert axis.reason == "not excited: coulomb since t = 100.25 s"
