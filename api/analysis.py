@@ -51,7 +51,8 @@
    it dominated the windowed estimates' scatter.
 
    Excitation: every estimate's excitation is relative to the motion of the first
-   run, its first ``reference_duration`` seconds (default 300 s): the reference
+   run, its first ``reference_duration`` seconds (default 300 s; a configured
+   ``[baseline] duration`` where shorter, as the service measures it): the reference
    m_i = u_i / n is that stretch's unique information per sample of each parameter
    (:mod:`estimator.excitation`), so 1 means "as informative as the reference run".
    It is measured in a short first pass.

@@ -27,6 +27,7 @@ the service carries the same tables). Every table and key is optional::
     window_step = 5.0                # [s] estimate spacing (default: window, or chosen)
     chunk_rows = 100000              # rows read at a time
     reference_duration = 300.0       # [s] of the first run for the excitation reference
+                                     # (or [baseline] duration, where shorter)
 
     [baseline]                       # default: chosen from the data by analyze
     fraction = 0.25                  # of the history's estimates
@@ -250,6 +251,8 @@ class MachineConfig:
         Rows read at a time, >= 1000; default 100 000.
     reference_duration : float
         Length of the first run used for the excitation reference [s]; default 300.
+        A configured ``[baseline] duration`` shorter than it is used instead (the
+        service's reference: the baseline's motion).
     baseline_fraction : float, optional
         Least fraction of the estimates in the baseline, in (0, 1); None (default):
         the baseline is chosen from the data (see :mod:`api.analysis`). Giving it or
