@@ -1361,6 +1361,14 @@ def _gate_on_model(health: dict, alarms: list, runs: Sequence[RunEstimates], kin
 #: saw: its RMS speed within the baseline's range widened by this factor (the monitor's
 #: default smallest change, 10 %).
 RANGE_TOLERANCE = 1.1
+#: ... and, where its excitation of a parameter is below this (less than half the
+#: reference motion's information: the model error's bias on it more than twice the
+#: reference's), only at an excitation the baseline's estimates had (over
+#: RANGE_TOLERANCE). Above it, any excitation is compared: a circle baseline at
+#: near-constant speed holds excitations of 0.8 and more only, and setting aside
+#: every later window below that left a 45-s mix's wear with three compared
+#: estimates between 10 s and 41 s, dated 17.7 s early (a fresh set of recordings).
+WEAK_EXCITATION = 0.5
 
 
 def outside_operating_range(table: EstimateTable, axes: Sequence[str], baseline_n: int,
@@ -1376,8 +1384,9 @@ def outside_operating_range(table: EstimateTable, axes: Sequence[str], baseline_
       coefficients it fits depend on the speed: compared at a speed the healthy
       baseline never saw, they would move without any fault.
     - **Excitation** (`excitation` (n_rows, n_params), zero where not excited): a
-      parameter excited (at least `threshold`) less than the least its baseline's
-      excited estimates were (over RANGE_TOLERANCE). The model's error moves an
+      parameter weakly excited (at least `threshold`, below WEAK_EXCITATION) and less
+      than the least its baseline's excited estimates were (over RANGE_TOLERANCE).
+      The model's error moves an
       estimate the more, the less information its window has on it: a 12-s circle's
       baseline held Coulomb estimates at excitation 0.076 and above; a later
       point-to-point move gave one at 0.055, with its axis's inertia and viscous
@@ -1404,7 +1413,8 @@ def outside_operating_range(table: EstimateTable, axes: Sequence[str], baseline_
         e = np.nan_to_num(np.asarray(excitation, dtype=np.float64), nan=0.0)
         eb = np.where(e[:baseline_n] >= threshold, e[:baseline_n], np.inf)
         least = eb.min(axis=0) / RANGE_TOLERANCE
-        low = (e[baseline_n:] >= threshold) & (e[baseline_n:] < least)
+        later = e[baseline_n:]
+        low = (later >= threshold) & (later < least) & (later < WEAK_EXCITATION)
         mask[baseline_n:] |= low
         out_info["excitation_low"] = {str(k): float(v) for k, v in
                                       zip(table.labels, least, strict=True)

@@ -225,17 +225,18 @@ def test_information_floor_raises_only_variances_below_their_information() -> No
 
 def test_operating_range_sets_aside_estimates_excited_less_than_the_baseline_saw() -> None:
     """A later estimate is compared only at a speed and an excitation the baseline saw:
-    a parameter excited (>= the threshold) below the least excitation of the baseline's
-    excited estimates over RANGE_TOLERANCE is set aside; others, and parameters not
-    excited at all (the monitor's own gate), are not."""
+    a parameter weakly excited (>= the threshold, < WEAK_EXCITATION) below the least
+    excitation of the baseline's excited estimates over RANGE_TOLERANCE is set aside;
+    others, and parameters not excited at all (the monitor's own gate), are not."""
     from types import SimpleNamespace
 
-    from api.analysis import RANGE_TOLERANCE, outside_operating_range
+    from api.analysis import RANGE_TOLERANCE, WEAK_EXCITATION, outside_operating_range
 
+    assert WEAK_EXCITATION == 0.5
     speed = np.array([0.4, 0.5, 0.6, 0.5, 0.45, 0.9, 0.5, 0.5])
     exc = np.array([[0.30, 1.0], [0.20, 0.04], [0.50, 0.9],       # baseline (3 rows)
-                    [0.10, 0.9], [0.03, 0.9], [0.50, 0.9], [0.19, 0.9],
-                    [0.20 / RANGE_TOLERANCE - 1e-9, 0.9]])
+                    [0.10, 0.9], [0.03, 0.9], [0.50, 0.9], [0.19, 0.6],
+                    [0.20 / RANGE_TOLERANCE - 1e-9, 0.45]])
     table = SimpleNamespace(speed=speed, theta=np.zeros(exc.shape), n_rows=8,
                             t_history=np.arange(8.0), labels=("coulomb_x", "viscous_x"))
     mask, info = outside_operating_range(table, ("x",), 3, exc, 0.05)
@@ -243,8 +244,9 @@ def test_operating_range_sets_aside_estimates_excited_less_than_the_baseline_saw
     # row 3: 0.10 < 0.20 / 1.1; row 4: not excited (left to the monitor); row 5: 0.9 m/s
     # outside [0.4 / 1.1, 0.6 x 1.1], both parameters; row 6: 0.19 >= 0.182; row 7 just below
     assert mask[3:, 0].tolist() == [True, False, True, False, True]
-    # viscous: the baseline's least excited estimate is 0.9 (0.04 is under the threshold)
-    assert mask[3:, 1].tolist() == [False, False, True, False, False]
+    # viscous: the baseline's least excited estimate is 0.9 (0.04 is under the threshold);
+    # 0.6 is below 0.9 / 1.1 but not weak (compared), 0.45 is weak and below (set aside)
+    assert mask[3:, 1].tolist() == [False, False, True, False, True]
     assert info["excitation_low"] == pytest.approx({"coulomb_x": 0.20 / RANGE_TOLERANCE,
                                                     "viscous_x": 0.9 / RANGE_TOLERANCE})
     assert info["outside_share"] == pytest.approx(0.2)
