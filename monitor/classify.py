@@ -65,6 +65,9 @@ from .reference import Reference, predictor_orders, whiten
 MIN_WINDOW = 6
 #: Default excitation threshold (see :mod:`monitor.monitor`).
 EXCITATION_THRESHOLD = 0.05
+#: A wear ramp fitted as starting at ``earliest`` (the baseline's end) is let start
+#: inside the baseline where that cuts the whitened RSS by chi2_1 at this level.
+WEAR_INSIDE_BASELINE_LEVEL = 0.99
 
 
 class FaultKind(StrEnum):
@@ -223,7 +226,10 @@ def fit_change(
         No change before this time [s] (the end of a healthy baseline: a change found
         by its detector after the baseline did not start inside it). The change time is
         searched from the first sample at or after it (from the window's start when
-        none is).
+        none is). One exception: a wear whose ramp then starts at that first sample
+        may have begun inside the baseline (a slow rise does not trip the baseline's
+        step test); its start is searched over the whole window where that fits
+        better by chi2_1 at :data:`WEAR_INSIDE_BASELINE_LEVEL`.
     model : FaultKind, optional
         BREAK or WEAR: report that model's onset and values whichever fits the window
         better (evidence from outside the window decided; the likelihood ratio stays
@@ -273,6 +279,8 @@ def fit_change(
     a11_r = np.maximum(s2 - 2.0 * tk * s1 + tk * tk * s0, 0.0)
     rss_r, b0_r, b1_r = _regress(a00, b0, yy, a01_r, a11_r, y1 - tk * y0)
     rss0 = yy - b0 * b0 / a00
+    rss_r_all = rss_r
+    early = None
     if earliest is not None and np.any(t[ks] >= earliest):
         # only change times after `earliest` (the step sits between samples k-1 and k)
         early = t[ks] < earliest
@@ -285,6 +293,16 @@ def fit_change(
     if model is not None:
         kind = FaultKind(model)
     crit1 = float(chi2.ppf(confidence, 1))
+    if (early is not None and early.any() and kind is FaultKind.WEAR
+            and jr == int(np.argmax(~early))):
+        # a wear whose ramp starts at the earliest time allowed may have begun inside
+        # the baseline (a slow rise, unlike a step, does not trip the baseline's own
+        # step test): the ramp's start is then searched there too, where that fits
+        # better at WEAR_INSIDE_BASELINE_LEVEL
+        ju = int(np.argmin(rss_r_all))
+        if early[ju] and rss_r_all[ju] < rss_r[jr] - float(
+                chi2.ppf(WEAR_INSIDE_BASELINE_LEVEL, 1)):
+            jr, rss_r = ju, rss_r_all
 
     def cov(j: int, a01: FloatArray, a11: FloatArray, rss: float) -> tuple[float, float, float]:
         # sigma^2 (X'X)^-1 with sigma^2 = max(1, RSS / (n - 3)): the baseline noise, or

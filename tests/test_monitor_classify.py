@@ -146,17 +146,27 @@ def test_separability_refuses_bad_input(kwargs, match):
 
 def test_change_time_is_not_searched_before_earliest() -> None:
     """A change detected after a healthy baseline did not start inside it: with
-    ``earliest`` the change time is searched only from there (a ramp that really starts
-    at 4 s is then fitted from 6 s on, the step of a break at 8 s is unaffected)."""
+    ``earliest`` the change time is searched only from there (the step of a break at 8 s
+    is unaffected, a ramp starting at 7 s is not dated earlier). A wear is the
+    exception where its ramp, held at ``earliest``, fits much worse than one starting
+    inside the baseline (a slow rise does not trip the baseline's step test): a ramp
+    that really starts at 4 s is dated there with earliest = 6 s; one whose start
+    before 6 s is not significant (a rise of 0.02 in 2 s, noise 0.1) stays at 6 s."""
     ref = Reference(mean=1.0, coefficients=((),), innovation_var=(0.01,),
                     n_samples=1000, phi_sum_se=0.0)
     t = np.arange(100) * 0.1
     noise = np.random.default_rng(1).normal(0.0, 0.1, 100)
     ramp = 1.0 + 0.2 * np.maximum(t - 4.0, 0.0) + noise
     free = fit_change(t, ramp, ref)
-    held = fit_change(t, ramp, ref, earliest=6.0)
+    inside = fit_change(t, ramp, ref, earliest=6.0)
     assert str(free.kind) == "wear" and abs(free.onset - 4.0) < 0.5
-    assert held.onset >= 6.0 and held.onset_low >= 5.95
+    assert str(inside.kind) == "wear" and inside.onset == free.onset
+    assert inside.onset_low < 6.0
+    late = 1.0 + 0.2 * np.maximum(t - 7.0, 0.0) + noise
+    assert fit_change(t, late, ref, earliest=6.0).onset >= 6.0
+    slow = 1.0 + 0.01 * np.maximum(t - 4.0, 0.0) + 0.3 * np.maximum(t - 6.0, 0.0) + noise
+    held = fit_change(t, slow, ref, earliest=6.0)
+    assert str(held.kind) == "wear" and held.onset >= 6.0 and held.onset_low >= 5.95
     step = 1.0 + 0.5 * (t >= 8.0) + noise
     assert fit_change(t, step, ref, earliest=3.0).onset == fit_change(t, step, ref).onset
     # no sample after `earliest`: the whole window is searched
@@ -180,3 +190,31 @@ def test_step_across_a_gap_has_an_onset_interval_spanning_the_gap() -> None:
     noise = np.random.default_rng(3).normal(0.0, 0.05, t.size)
     fit = fit_change(t, 1.0 + 0.5 * (t >= 37.0) + noise, ref)
     assert 36.0 <= fit.onset_low <= fit.onset <= fit.onset_high <= 37.5
+
+
+@pytest.mark.filterwarnings("ignore:baseline of coulomb_x is too short")
+@pytest.mark.parametrize("seed", range(6))
+def test_a_wear_that_began_inside_the_baseline_is_dated_there(seed) -> None:
+    """A 0.01 N/s rise from 45 s, 15 s before the 60-s baseline ends (one estimate per
+    0.5 s, noise 0.05 N): the alarm comes at about 90 s. Its onset used to be held at
+    the baseline's end (60.25 s, 15 s late); the ramp's start is now searched inside
+    the baseline where that fits much better: dated 40.8-44.8 s over these seeds, the
+    interval holding 45 s, the same in the stream as in the batch replay."""
+    from monitor import Monitor, MonitorSettings, replay_monitor
+
+    settings = MonitorSettings(parameters=("coulomb",), sample_period=None,
+                               baseline_duration=60.0, motion_correction=False)
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.25, 200.0, 0.5)
+    x = (5.0 + 0.01 * np.maximum(t - 45.0, 0.0) + rng.normal(0.0, 0.05, t.size))[:, None]
+    batch = replay_monitor(t, x, ["coulomb_x"], settings=settings)
+    mon = Monitor(["coulomb_x"], settings=settings)
+    for i in range(t.size):
+        mon.update(t[i], x[i])
+    mon.flush()
+    (a,) = batch.alarms
+    assert str(a.kind) == "wear" and a.onset < 60.0
+    assert abs(a.onset - 45.0) <= 5.0
+    lo, hi = a.onset_interval
+    assert lo <= 45.0 <= hi
+    assert [(str(b.kind), b.onset) for b in mon.alarms] == [("wear", a.onset)]
