@@ -1386,11 +1386,11 @@ def outside_operating_range(table: EstimateTable, axes: Sequence[str], baseline_
     - **Excitation** (`excitation` (n_rows, n_params), zero where not excited): a
       parameter weakly excited (at least `threshold`, below WEAK_EXCITATION) and less
       than the least its baseline's excited estimates were (over RANGE_TOLERANCE).
-      The model's error moves an
-      estimate the more, the less information its window has on it: a 12-s circle's
-      baseline held Coulomb estimates at excitation 0.076 and above; a later
-      point-to-point move gave one at 0.055, with its axis's inertia and viscous
-      unexcited, 2.5 N (4 long-run stds) below the baseline, and a wear alarm.
+      The model's error moves an estimate the more, the less information its window
+      has on it: a 12-s circle's baseline held Coulomb estimates at excitation 0.076
+      and above; a later point-to-point move gave one at 0.055, with its axis's
+      inertia and viscous unexcited, 2.5 N (4 long-run stds) below the baseline, and a
+      wear alarm.
 
     Such estimates are not compared (the monitor keeps them aside, and health says so
     while no other estimate is compared)."""
@@ -1418,7 +1418,7 @@ def outside_operating_range(table: EstimateTable, axes: Sequence[str], baseline_
         mask[baseline_n:] |= low
         out_info["excitation_low"] = {str(k): float(v) for k, v in
                                       zip(table.labels, least, strict=True)
-                                      if np.isfinite(v)} if hasattr(table, "labels") else {}
+                                      if np.isfinite(v)}
     return mask, out_info
 
 

@@ -727,8 +727,9 @@ class Monitor:
                 alarm_id=d.alarm_id,
                 t_trusted=run.last_t if cb is not None else None,
                 not_excited_since=run.gated_since,
-                outside_range=run.gated_since is not None and any(
-                    a[0] >= run.gated_since for a in run.aside),
+                # set-aside samples are kept in time order: the latest tells
+                outside_range=run.gated_since is not None and bool(run.aside)
+                and run.aside[-1][0] >= run.gated_since,
                 stale_after=None if cb is None else stale_after_for(cb, self.settings),
                 **calib,
             ))
