@@ -160,6 +160,7 @@ from plant.sources import (
 
 from ._types import FloatArray
 from .analysis_report import AnalysisReport, EstimateTable, write_report
+from .cycle import aligned_grid, reference_cycle, reference_offset, refine_period
 from .machine_config import MachineConfig, ModelPlan, load_machine_config, model_plan
 from .model_check import check_runs
 from .runs import IdentifyTask, RunEstimates, SkippedRun, run_tasks
@@ -319,6 +320,19 @@ def analyze(
     channels = monitored_channels(table.labels, config.monitor.parameters,
                                   axes=runs[0].axis_names)
     base_choice = _baseline_rows(table, runs, config, channels, choice)
+    compared_table = table
+    cycle_info = None
+    if (len(runs) == 1 and config.window is None and config.baseline_duration is None
+            and config.baseline_fraction is None and config.baseline_min_samples is None):
+        cycled = _cycle_reference(runs[0], table, choice, config, channels, base_choice,
+                                  lambda w, s: run_tasks(
+                                      [task(sources[0], reference=reference, span=None,
+                                            window=w, window_step=s)],
+                                      scheduler=scheduler, workers=1, progress=None)[0])
+        if cycled is not None:
+            runs, table, compared_table, choice, base_choice, cycle_info = cycled
+            time_base, offsets = _place_runs(runs, choice.window, ordering)
+    window = choice.window
     baseline_n = base_choice.n_rows
     table = replace(table, baseline=np.arange(table.n_rows) < baseline_n)
     stale_after = stale_after_from(table, channels, baseline_n, window, config)
@@ -326,13 +340,19 @@ def analyze(
     if "stale_after" in {f.name for f in fields(MonitorSettings)} and (
             config.monitor.stale_after is None):
         used = replace(used, monitor=replace(config.monitor, stale_after=stale_after))
-    health, alarms, trends, base_info, result, notes = _monitor(table, runs, offsets, used,
-                                                               baseline_n, base_choice)
-    health = trusted_health(health, result, channels, stale_after, base_choice, table,
-                             used, notes)
+    compared_table = replace(compared_table, baseline=table.baseline)
+    health, alarms, trends, base_info, result, notes = _monitor(compared_table, runs, offsets,
+                                                               used, baseline_n, base_choice)
+    health = trusted_health(health, result, channels, stale_after, base_choice,
+                             compared_table, used, notes)
+    if cycle_info is not None:
+        base_info["cycle"] = cycle_info
+        health = _reference_cycle_health(health, cycle_info, channels)
     health, alarms = _gate_on_model(health, alarms, choice.baseline_fits, sources[0].kind,
                                     used)
     chosen = _settings_chosen(config, choice, base_choice, table, runs)
+    if cycle_info is not None:
+        chosen["cycle"] = {k: v for k, v in cycle_info.items() if k != "offsets"}
     chosen["monitor"]["stale_after"] = {"value": stale_after, "reason": (
         f"a quarter of the baseline stretch, at least twice its longest unexcited "
         f"stretch and {STALE_WINDOWS} windows: shorter stops (and the end of a file) "
@@ -775,6 +795,95 @@ def _baseline_rows(table: EstimateTable, runs: Sequence[RunEstimates], config: M
             needed = dict(choice.needed)
     return BaselineChoice(n_rows=n_rows, reason=reason, enough=not short, n_valid=n_valid,
                           needed=needed)
+
+
+def _cycle_reference(run: RunEstimates, table: EstimateTable, choice: WindowChoice,
+                     config: MachineConfig, channels: Sequence[Channel],
+                     base_choice: BaselineChoice, identify_again: Callable) -> tuple | None:
+    """Phase-by-phase comparison of a single recording whose motion repeats (api.cycle):
+    the run identified again on a grid aligned with the cycle, its table, the table as
+    the monitor compares it, the window and baseline choices, and the report's
+    ``cycle`` section; None where the motion does not repeat or it does not pay."""
+    coarse = motion_cycle(table)
+    if coarse is None or run.speed_profile is None or not run.profile_period:
+        return None
+    found = refine_period(run.speed_profile, run.profile_period, coarse)
+    if found is None:
+        return None
+    step = choice.step or choice.window
+    grid = aligned_grid(found[0], config.filters.output_period(run.dt), choice.window, step,
+                        run.t_last - run.t_first, uncertainty=found[1])
+    if grid is None:
+        return None
+    same = abs(grid.step - step) < 1e-9 and abs(grid.window - choice.window) < 1e-9
+    new_run = run if same else identify_again(grid.window,
+                                              None if grid.window == grid.step
+                                              else grid.step)
+    if not isinstance(new_run, RunEstimates):
+        return None
+    new_table = _estimate_table([new_run], np.zeros(1))
+    new_choice = replace(choice, window=grid.window,
+                         step=None if grid.window == grid.step else grid.step,
+                         reason=choice.reason + (
+                             "" if same else f"; aligned with the motion's cycle of "
+                             f"{grid.period:.4g} s: {grid.window:.4g} s, {grid.n_phases} "
+                             "steps per cycle (estimates are compared phase by phase)"))
+    new_base = _baseline_rows(new_table, [new_run], config, channels, new_choice)
+    centre = 0.5 * (new_table.t_start + new_table.t_end)
+    most = max(1, int(np.count_nonzero(
+        centre <= new_run.t_first + BASELINE_MAX_SHARE * (new_run.t_last - new_run.t_first))))
+    ref = reference_cycle(new_table.t_start, new_run.t_first, new_table.theta, new_table.std,
+                          new_table.excitation, grid, channels,
+                          config.monitor.excitation_threshold, BASELINE_SAMPLES,
+                          n_min=new_base.n_rows, n_max=new_base.n_rows)
+    if ref is None:
+        return None
+    compared = replace(new_table, theta=ref.theta, std=ref.std, excitation=ref.excitation)
+    valid = _valid_rows(ref.excitation[:ref.n_rows], ref.std[:ref.n_rows], channels,
+                        config.monitor.excitation_threshold)
+    n_valid = {ch.key: int(valid[:, c].sum()) for c, ch in enumerate(channels)}
+    short = any(v < BASELINE_SAMPLES for v in n_valid.values())
+    t_ref = float(new_table.t_end[ref.reference_rows - 1])
+    reason = (f"the motion repeats every {grid.period:.4g} s (the speed's autocorrelation): "
+              f"its first cycle (to t = {t_ref:.4g} s) is the reference, each later "
+              f"estimate of {', '.join(ref.parameters)} is compared with the reference's "
+              f"at its phase of the cycle, and the baseline is the reference and "
+              f"{BASELINE_SAMPLES} compared estimates after it (at least "
+              f"{base_choice.reason.split(':')[0].split(';')[0]})")
+    base = BaselineChoice(n_rows=ref.n_rows, reason=reason, enough=not short,
+                          n_valid=n_valid, needed=new_base.needed if short else None)
+    offsets = reference_offset(ref, channels, config.monitor.min_change_for)
+    info = {"period": grid.period, "step": grid.step, "window": grid.window,
+            "n_phases": grid.n_phases, "drift": grid.drift, "t_reference_end": t_ref,
+            "reference_estimates": ref.reference_rows,
+            "parameters": {k: dict(v) for k, v in ref.parameters.items()},
+            "offsets": offsets, "reason": reason}
+    return [new_run], new_table, compared, new_choice, base, info
+
+
+def _reference_cycle_health(health: dict, info: Mapping, channels: Sequence[Channel]) -> dict:
+    """An axis whose baseline differs from its reference cycle (a change inside the
+    reference?) is not_enough_baseline, unless it has an alarm (api.cycle)."""
+    offsets = info.get("offsets") or {}
+    out = {}
+    for axis, h in health.items():
+        hits = {k: v for k, v in offsets.items()
+                if any(ch.key == k and ch.axis == axis for ch in channels)}
+        if hits and h.get("status") not in FAULT_STATUSES:
+            h = dict(h)
+            h["status"] = "not_enough_baseline"
+            h["baseline_change"] = hits
+            h["baseline_needed"] = None
+            h["recording_needed"] = None
+            h["reason"] = ("the baseline after the reference cycle differs from it (a change "
+                           "inside the reference cycle?): " + "; ".join(
+                               f"{k} by {v['change']:+.3g} ({v['z']:.1f} std, "
+                               f"{abs(v['change']) / v['min_change']:.1f} smallest changes)"
+                               for k, v in hits.items())
+                           + "; give a healthy stretch ([baseline] duration) or record a "
+                           "healthy start")
+        out[axis] = h
+    return out
 
 
 #: Estimates per window length of a window of one whole motion cycle: its windows

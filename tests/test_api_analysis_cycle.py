@@ -1,0 +1,127 @@
+"""analyze on a repeating motion: estimates compared phase by phase (api.cycle)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from api.analysis import analyze
+from api.cycle import aligned_grid, reference_cycle, reference_offset, refine_period
+from api.machine_config import machine_config_from_mapping
+from api.testset import generate_recording, recording_set
+from monitor import MonitorSettings
+from monitor.channels import Channel
+from plant.recording import write_recording
+
+GEOMETRY = {"model": {"spatial_frequency": 2.0 * math.pi / 0.12}}
+
+
+def _moves(period: float, t: np.ndarray) -> np.ndarray:
+    """A speed profile of four moves with dwells per cycle (sharp features)."""
+    u = np.mod(t, period) / period
+    return np.where(np.mod(4.0 * u, 1.0) < 0.55, np.sin(np.pi * np.mod(4.0 * u, 1.0) / 0.55),
+                    0.0) * (1.0 + 0.3 * (np.floor(4.0 * u) % 2))
+
+
+def test_the_period_of_sharp_moves_is_refined_to_milliseconds_and_a_slow_swing_is_vaguer():
+    rng = np.random.default_rng(3)
+    t = np.arange(0.0, 120.0, 0.1)
+    period, unc = refine_period(_moves(7.213, t) + rng.normal(0, 0.01, t.size), 0.1, 7.2)
+    assert abs(period - 7.213) < 2e-3
+    assert unc < 2e-3
+    swing = 1.0 + 0.2 * np.sin(2 * np.pi * t / 20.0) + rng.normal(0, 0.01, t.size)
+    p_swing, unc_swing = refine_period(swing, 0.1, 20.0)
+    assert abs(p_swing - 20.0) < 0.05
+    assert unc_swing > 5 * unc  # a flat minimum determines its period worse
+
+
+def test_the_aligned_grid_divides_the_period_or_is_refused_where_its_phase_would_drift():
+    g = aligned_grid(7.2, 0.01, 1.0, 0.5, 60.0)
+    assert g.n_phases * g.step == pytest.approx(7.2)
+    assert g.window == pytest.approx(2 * g.step)  # the window keeps its two steps
+    assert 0.5 / 1.5 <= g.step <= 0.5 * 1.5
+    # 0.02 s of uncertainty per cycle over 25 cycles is 0.5 s: more than a tenth of a step
+    assert aligned_grid(7.2, 0.01, 0.5, 0.5, 180.0, uncertainty=0.02) is None
+    assert aligned_grid(0.01, 0.01, 0.5, 0.5, 60.0) is None  # no step fits
+
+
+def _table(n_cycles: int, phases: int, bias: float, noise: float, change: float = 0.0,
+           at: int | None = None):
+    rng = np.random.default_rng(5)
+    k = np.arange(n_cycles * phases)
+    value = 8.0 + bias * np.sin(2 * np.pi * (k % phases) / phases) ** 3
+    value = value + rng.normal(0.0, noise, k.size)
+    if at is not None:
+        value[at:] += change
+    theta = value[:, None]
+    std = np.full_like(theta, noise)
+    exc = np.ones_like(theta)
+    return k * 0.5, theta, std, exc
+
+
+def test_a_phase_dependent_bias_is_compared_phase_by_phase_and_a_steady_one_is_not():
+    chans = (Channel(axis="x", parameter="coulomb", sources=(0,)),)
+    grid = aligned_grid(7.5, 0.01, 0.5, 0.5, 60.0)
+    assert grid.n_phases == 15
+    t, theta, std, exc = _table(8, 15, bias=1.0, noise=0.05)
+    ref = reference_cycle(t, 0.0, theta, std, exc, grid, chans, 0.05, 20, n_min=40, n_max=40)
+    assert ref is not None and ref.reference_rows == 15 and ref.n_rows == 40
+    p = ref.parameters["coulomb_x"]
+    assert p["scatter"] < 0.15 < 0.3 < p["plain_scatter"]
+    assert np.all(ref.excitation[:15, 0] == 0.0)  # the reference itself is not compared
+    assert abs(p["level"] - np.mean(theta[:15, 0])) < 1e-12
+    # no bias to remove: the phase-matched difference only adds the reference's noise
+    t, theta, std, exc = _table(8, 15, bias=0.0, noise=0.05)
+    assert reference_cycle(t, 0.0, theta, std, exc, grid, chans, 0.05, 20, n_min=40,
+                           n_max=40) is None
+
+
+def test_a_change_inside_the_reference_cycle_is_told_apart_from_a_steady_baseline():
+    chans = (Channel(axis="x", parameter="coulomb", sources=(0,)),)
+    grid = aligned_grid(7.5, 0.01, 0.5, 0.5, 60.0)
+    settings = MonitorSettings()
+    t, theta, std, exc = _table(8, 15, bias=1.0, noise=0.05, change=1.2, at=10)
+    ref = reference_cycle(t, 0.0, theta, std, exc, grid, chans, 0.05, 20, n_min=40, n_max=40)
+    hit = reference_offset(ref, chans, settings.min_change_for)
+    # 10 of 15 phases of the reference are before the change: of the 25 baseline
+    # estimates after it (phases 0-14, then 0-9), 20 differ from their reference by 1.2
+    assert hit["coulomb_x"]["change"] == pytest.approx(1.2 * 20 / 25, abs=0.1)
+    t, theta, std, exc = _table(8, 15, bias=1.0, noise=0.05)
+    ref = reference_cycle(t, 0.0, theta, std, exc, grid, chans, 0.05, 20, n_min=40, n_max=40)
+    assert reference_offset(ref, chans, settings.min_change_for) == {}
+
+
+@pytest.fixture(scope="module")
+def moves(tmp_path_factory):
+    """60 s of point-to-point moves with dwell (a 7.2-s cycle) under PD + feed-forward:
+    the fresh set's (seed 1) recording 105 made alone, x's Coulomb friction up 61 % at
+    42.7 s."""
+    case = next(c for c in recording_set(seed=1, per_group=6) if c.index == 105)
+    samples, truth = generate_recording(case)
+    path = tmp_path_factory.mktemp("moves") / "moves.parquet"
+    write_recording(samples, path)
+    return path, truth
+
+
+@pytest.mark.slow
+def test_repeated_moves_are_compared_phase_by_phase_and_a_break_is_still_found(moves):
+    path, truth = moves
+    config = machine_config_from_mapping(GEOMETRY)
+    report = analyze([path], machine_config=config, workers=1)
+    cycle = report.chosen["cycle"]
+    assert abs(cycle["period"] - 7.2) < 0.01
+    assert cycle["n_phases"] * cycle["step"] == pytest.approx(cycle["period"], abs=0.01)
+    assert report.config.window == pytest.approx(cycle["window"])
+    # y's Coulomb estimates follow the moves: phase by phase they scatter 3 times less
+    # (measured 0.049 against 0.17 N)
+    y = cycle["parameters"]["coulomb_y"]
+    assert y["scatter"] < y["plain_scatter"] / 3.0
+    assert report.health["y"]["status"] == "healthy"
+    [alarm] = report.alarms
+    assert (alarm["axis"], alarm["parameter"], alarm["kind"]) == ("x", "coulomb", "break")
+    assert abs(alarm["onset"] - truth["onset"]) < 3.0
+    # the default rule's baseline (here grown to half the recording for 20 excited
+    # estimates), never longer for the comparison
+    assert report.chosen["baseline"]["t_end"] <= 60.0 / 2.0
