@@ -829,9 +829,6 @@ def _cycle_reference(run: RunEstimates, table: EstimateTable, choice: WindowChoi
                              f"{grid.period:.4g} s: {grid.window:.4g} s, {grid.n_phases} "
                              "steps per cycle (estimates are compared phase by phase)"))
     new_base = _baseline_rows(new_table, [new_run], config, channels, new_choice)
-    centre = 0.5 * (new_table.t_start + new_table.t_end)
-    most = max(1, int(np.count_nonzero(
-        centre <= new_run.t_first + BASELINE_MAX_SHARE * (new_run.t_last - new_run.t_first))))
     ref = reference_cycle(new_table.t_start, new_run.t_first, new_table.theta, new_table.std,
                           new_table.excitation, grid, channels,
                           config.monitor.excitation_threshold, BASELINE_SAMPLES,

@@ -241,10 +241,6 @@ def reference_cycle(t_start: FloatArray, t_first: float, theta: FloatArray, std:
     ref_row[phase[in_ref]] = np.nonzero(in_ref)[0]
     has_ref = ref_row[phase] >= 0
     r = np.where(has_ref, ref_row[phase], 0)
-    second = np.nonzero(k >= 2 * grid.n_phases - 1)[0]
-    if not second.size:
-        return None
-    two_cycles = int(second[0]) + 1
     excited = (excitation >= threshold) & np.isfinite(std)
     new_theta = theta.copy()
     new_std = std.copy()
@@ -268,8 +264,6 @@ def reference_cycle(t_start: FloatArray, t_first: float, theta: FloatArray, std:
         reach = np.nonzero(counts >= least)[0]
         if not reach.size:
             continue
-        # the baseline after the reference holds a whole cycle too: the reference's own
-        # errors repeat every cycle, and the monitor's noise model must see them all
         n_c = max(n_min, int(reach[0]) + 1)
         if n_c > n_max:
             continue
