@@ -333,24 +333,38 @@ def analyze(
             runs, table, compared_table, choice, base_choice, cycle_info = cycled
             time_base, offsets = _place_runs(runs, choice.window, ordering)
     window = choice.window
-    baseline_n = base_choice.n_rows
-    table = replace(table, baseline=np.arange(table.n_rows) < baseline_n)
-    stale_after = stale_after_from(table, channels, baseline_n, window, config)
-    used = replace(config, window=window, window_step=choice.step)
-    if "stale_after" in {f.name for f in fields(MonitorSettings)} and (
-            config.monitor.stale_after is None):
-        used = replace(used, monitor=replace(config.monitor, stale_after=stale_after))
-    compared_table = replace(compared_table, baseline=table.baseline)
-    health, alarms, trends, base_info, result, notes = _monitor(compared_table, runs, offsets,
-                                                               used, baseline_n, base_choice)
-    health = trusted_health(health, result, channels, stale_after, base_choice,
-                             compared_table, used, notes)
-    if cycle_info is not None:
-        base_info["cycle"] = cycle_info
-        health = _reference_cycle_health(health, cycle_info, channels)
-    health, alarms = _gate_on_model(health, alarms, choice.baseline_fits, sources[0].kind,
-                                    used)
+    judged = _judge(runs, table, compared_table, choice, base_choice, cycle_info, config,
+                    channels, offsets, sources[0].kind)
+    table, used, stale_after, health, alarms, trends, base_info, result, notes = judged
+    undecided = [a for a, h in health.items() if h.get("status") == "not_enough_baseline"]
+    if (undecided and len(runs) == 1 and config.window is None
+            and config.baseline_duration is None and config.baseline_fraction is None
+            and config.baseline_min_samples is None):
+        # axes the default baseline cannot decide: a repeating motion compared phase by
+        # phase from a longer baseline (its first cycles, at most half the recording)
+        longer = _cycle_reference(runs[0], table, choice, config, channels, base_choice,
+                                  lambda w, s: run_tasks(
+                                      [task(sources[0], reference=reference, span=None,
+                                            window=w, window_step=s)],
+                                      scheduler=scheduler, workers=1, progress=None)[0],
+                                  longer=True)
+        if longer is not None and longer[4].n_rows > base_choice.n_rows:
+            l_runs, l_table, l_compared, l_choice, l_base, l_info = longer
+            l_offsets = _place_runs(l_runs, l_choice.window, ordering)[1]
+            l_judged = _judge(l_runs, l_table, l_compared, l_choice, l_base, l_info, config,
+                              channels, l_offsets, sources[0].kind)
+            health, alarms = _decide_undecided(health, alarms, undecided, l_judged, l_info)
+            trends = {a: (l_judged[5].get(a, t) if health[a].get("decided_by") else t)
+                      for a, t in trends.items()}
+            base_info["longer_baseline"] = {
+                "axes": sorted(a for a in undecided
+                               if health[a].get("decided_by") == "longer_baseline"),
+                "n_estimates": l_base.n_rows,
+                "t_end": float(l_table.t_end[l_base.n_rows - 1]),
+                "reason": l_base.reason}
     chosen = _settings_chosen(config, choice, base_choice, table, runs)
+    if "longer_baseline" in base_info:
+        chosen["longer_baseline"] = dict(base_info["longer_baseline"])
     if cycle_info is not None:
         chosen["cycle"] = {k: v for k, v in cycle_info.items() if k != "offsets"}
     chosen["monitor"]["stale_after"] = {"value": stale_after, "reason": (
@@ -369,6 +383,60 @@ def analyze(
         files = write_report(report, out_path, plots=plots)
         report = replace(report, files=files, out_dir=out_path)
     return report
+
+
+def _judge(runs: Sequence[RunEstimates], table: EstimateTable, compared_table: EstimateTable,
+           choice: WindowChoice, base_choice: BaselineChoice, cycle_info: Mapping | None,
+           config: MachineConfig, channels: Sequence[Channel], offsets: FloatArray,
+           source_kind: str) -> tuple:
+    """Monitor the (compared) estimates from the chosen baseline and read the health:
+    the table with its baseline marked, the settings used, stale_after, health, alarms,
+    trends, the baseline's info, the monitor's result and the notes."""
+    baseline_n = base_choice.n_rows
+    table = replace(table, baseline=np.arange(table.n_rows) < baseline_n)
+    stale_after = stale_after_from(table, channels, baseline_n, choice.window, config)
+    used = replace(config, window=choice.window, window_step=choice.step)
+    if "stale_after" in {f.name for f in fields(MonitorSettings)} and (
+            config.monitor.stale_after is None):
+        used = replace(used, monitor=replace(config.monitor, stale_after=stale_after))
+    compared_table = replace(compared_table, baseline=table.baseline)
+    health, alarms, trends, base_info, result, notes = _monitor(compared_table, runs, offsets,
+                                                               used, baseline_n, base_choice)
+    health = trusted_health(health, result, channels, stale_after, base_choice,
+                             compared_table, used, notes)
+    if cycle_info is not None:
+        base_info["cycle"] = cycle_info
+        health = _reference_cycle_health(health, cycle_info, channels)
+    health, alarms = _gate_on_model(health, alarms, choice.baseline_fits, source_kind, used)
+    return table, used, stale_after, health, alarms, trends, base_info, result, notes
+
+
+def _decide_undecided(health: dict, alarms: list, undecided: Sequence[str], longer: tuple,
+                      info: Mapping) -> tuple[dict, list]:
+    """Axes the default baseline left ``not_enough_baseline`` take the answer of the
+    longer, phase-by-phase baseline where it decides (healthy or an alarm); the others
+    keep theirs. An axis with an alarm from the default baseline is never re-judged."""
+    l_health, l_alarms = longer[3], longer[4]
+    health = dict(health)
+    taken = set()
+    for axis in undecided:
+        h = l_health.get(axis)
+        if h is None or h.get("status") in ("not_enough_baseline", "not_modelled",
+                                             "model_mismatch"):
+            continue
+        h = dict(h)
+        h["decided_by"] = "longer_baseline"
+        t_ref = info.get("t_reference_end")
+        why = (f"decided with a longer baseline (its motion compared phase by phase, "
+               f"reference cycle to t = {t_ref:.4g} s): the default baseline "
+               f"resolved too little ({health[axis].get('reason')})")
+        h["reason"] = why if not h.get("reason") else h["reason"] + "; " + why
+        health[axis] = h
+        taken.add(axis)
+    if taken:
+        alarms = [a for a in alarms if a.get("axis") not in taken] + [
+            a for a in l_alarms if a.get("axis") in taken]
+    return health, alarms
 
 
 def _place_runs(runs: Sequence[RunEstimates], window: float,
@@ -799,11 +867,14 @@ def _baseline_rows(table: EstimateTable, runs: Sequence[RunEstimates], config: M
 
 def _cycle_reference(run: RunEstimates, table: EstimateTable, choice: WindowChoice,
                      config: MachineConfig, channels: Sequence[Channel],
-                     base_choice: BaselineChoice, identify_again: Callable) -> tuple | None:
+                     base_choice: BaselineChoice, identify_again: Callable, *,
+                     longer: bool = False) -> tuple | None:
     """Phase-by-phase comparison of a single recording whose motion repeats (api.cycle):
     the run identified again on a grid aligned with the cycle, its table, the table as
     the monitor compares it, the window and baseline choices, and the report's
-    ``cycle`` section; None where the motion does not repeat or it does not pay."""
+    ``cycle`` section; None where the motion does not repeat or it does not pay.
+    `longer`: the baseline may grow to hold the reference cycle, one more whole cycle
+    and the compared estimates, to at most half the recording (BASELINE_MAX_SHARE)."""
     coarse = motion_cycle(table)
     if coarse is None or run.speed_profile is None or not run.profile_period:
         return None
@@ -829,10 +900,15 @@ def _cycle_reference(run: RunEstimates, table: EstimateTable, choice: WindowChoi
                              f"{grid.period:.4g} s: {grid.window:.4g} s, {grid.n_phases} "
                              "steps per cycle (estimates are compared phase by phase)"))
     new_base = _baseline_rows(new_table, [new_run], config, channels, new_choice)
+    n_max = new_base.n_rows
+    if longer:
+        centre = 0.5 * (new_table.t_start + new_table.t_end)
+        n_max = max(n_max, int(np.count_nonzero(centre <= new_run.t_first + BASELINE_MAX_SHARE
+                                                * (new_run.t_last - new_run.t_first))))
     ref = reference_cycle(new_table.t_start, new_run.t_first, new_table.theta, new_table.std,
                           new_table.excitation, grid, channels,
                           config.monitor.excitation_threshold, BASELINE_SAMPLES,
-                          n_min=new_base.n_rows, n_max=new_base.n_rows)
+                          n_min=new_base.n_rows, n_max=n_max, cycles=2 if longer else 1)
     if ref is None:
         return None
     compared = replace(new_table, theta=ref.theta, std=ref.std, excitation=ref.excitation)
@@ -845,8 +921,9 @@ def _cycle_reference(run: RunEstimates, table: EstimateTable, choice: WindowChoi
               f"its first cycle (to t = {t_ref:.4g} s) is the reference, each later "
               f"estimate of {', '.join(ref.parameters)} is compared with the reference's "
               f"at its phase of the cycle, and the baseline is the reference and "
-              f"{BASELINE_SAMPLES} compared estimates after it (at least "
-              f"{base_choice.reason.split(':')[0].split(';')[0]})")
+              f"{BASELINE_SAMPLES} compared estimates after it"
+              + (", and a second whole cycle (at most half the recording)" if longer else
+                 f" (at least {base_choice.reason.split(':')[0].split(';')[0]})"))
     base = BaselineChoice(n_rows=ref.n_rows, reason=reason, enough=not short,
                           n_valid=n_valid, needed=new_base.needed if short else None)
     offsets = reference_offset(ref, channels, config.monitor.min_change_for)

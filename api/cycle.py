@@ -220,13 +220,15 @@ def _scatter(x: FloatArray) -> float:
 
 def reference_cycle(t_start: FloatArray, t_first: float, theta: FloatArray, std: FloatArray,
                     excitation: FloatArray, grid: CycleGrid, channels: Sequence[Channel],
-                    threshold: float, least: int, n_min: int,
-                    n_max: int) -> CycleReference | None:
+                    threshold: float, least: int, n_min: int, n_max: int,
+                    cycles: int = 1) -> CycleReference | None:
     """The table referenced phase by phase, or None where it does not pay (module doc).
 
     ``t_start`` (n_rows,) are the windows' first sample times [s], ``t_first`` [s] the
     recording's first; `least` compared estimates per channel are needed after the
-    reference cycle, within `n_max` rows; the baseline is at least `n_min` rows.
+    reference cycle, within `n_max` rows; the baseline is at least `n_min` rows and
+    holds `cycles` whole cycles (the reference's own errors repeat every cycle: with 2,
+    the monitor's noise model sees all of them).
     """
     n = theta.shape[0]
     k = np.round((np.asarray(t_start, dtype=float) - t_first) / grid.step).astype(np.int64)
@@ -241,6 +243,10 @@ def reference_cycle(t_start: FloatArray, t_first: float, theta: FloatArray, std:
     ref_row[phase[in_ref]] = np.nonzero(in_ref)[0]
     has_ref = ref_row[phase] >= 0
     r = np.where(has_ref, ref_row[phase], 0)
+    whole = np.nonzero(k >= cycles * grid.n_phases - 1)[0]
+    if not whole.size:
+        return None
+    n_cycles = int(whole[0]) + 1
     excited = (excitation >= threshold) & np.isfinite(std)
     new_theta = theta.copy()
     new_std = std.copy()
@@ -264,7 +270,7 @@ def reference_cycle(t_start: FloatArray, t_first: float, theta: FloatArray, std:
         reach = np.nonzero(counts >= least)[0]
         if not reach.size:
             continue
-        n_c = max(n_min, int(reach[0]) + 1)
+        n_c = max(n_min, int(reach[0]) + 1, n_cycles)
         if n_c > n_max:
             continue
         span = np.arange(n) < n_c

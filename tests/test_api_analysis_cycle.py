@@ -125,3 +125,47 @@ def test_repeated_moves_are_compared_phase_by_phase_and_a_break_is_still_found(m
     # the default rule's baseline (here grown to half the recording for 20 excited
     # estimates), never longer for the comparison
     assert report.chosen["baseline"]["t_end"] <= 60.0 / 2.0
+
+
+def _made_alone(tmp_path_factory, seed: int, per_group: int, index: int):
+    case = next(c for c in recording_set(seed=seed, per_group=per_group) if c.index == index)
+    samples, truth = generate_recording(case)
+    path = tmp_path_factory.mktemp(f"set{seed}_{index}") / "recording.parquet"
+    write_recording(samples, path)
+    return path, truth
+
+
+@pytest.mark.slow
+def test_an_axis_the_default_baseline_cannot_decide_is_decided_from_two_cycles(
+        tmp_path_factory):
+    # a healthy 120-s circle whose speed swings (20-s cycle), PID + feed-forward, no q_ref:
+    # the fresh set's (seed 1) recording 4 made alone
+    path, truth = _made_alone(tmp_path_factory, 1, 6, 4)
+    assert truth["kind"] == "none"
+    report = analyze([path], machine_config=machine_config_from_mapping(GEOMETRY),
+                     workers=1)
+    longer = report.chosen["longer_baseline"]
+    assert longer["axes"] == ["y"]
+    assert longer["t_end"] == pytest.approx(40.0, abs=0.1)  # two cycles, a third of it
+    y = report.health["y"]
+    assert (y["status"], y["decided_by"]) == ("healthy", "longer_baseline")
+    assert "decided with a longer baseline" in y["reason"]
+    # x's periodic amplitude is not resolved even so: it keeps its answer
+    assert report.health["x"]["status"] == "not_enough_baseline"
+    assert report.alarms == ()
+
+
+@pytest.mark.slow
+def test_a_fault_inside_the_longer_baseline_leaves_its_axis_undecided(tmp_path_factory):
+    # a 180-s mix (40-s cycle) whose y viscous friction drops 28 % at 31.8 s, inside the
+    # longer baseline of two cycles (80 s): the seed-0 set's tuning recording 44 made alone
+    path, truth = _made_alone(tmp_path_factory, 0, 12, 44)
+    assert (truth["axis"], truth["parameter"]) == ("y", "viscous")
+    report = analyze([path], machine_config=machine_config_from_mapping(GEOMETRY),
+                     workers=1)
+    assert report.chosen["longer_baseline"]["t_end"] > truth["onset"]
+    assert report.health["y"]["status"] == "not_enough_baseline"
+    assert report.health["y"].get("decided_by") is None
+    assert (report.health["x"]["status"], report.health["x"]["decided_by"]) == (
+        "healthy", "longer_baseline")
+    assert report.alarms == ()
