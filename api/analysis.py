@@ -160,7 +160,13 @@ from plant.sources import (
 
 from ._types import FloatArray
 from .analysis_report import AnalysisReport, EstimateTable, write_report
-from .cycle import aligned_grid, reference_cycle, reference_offset, refine_period
+from .cycle import (
+    PRECHECK_GAIN,
+    aligned_grid,
+    reference_cycle,
+    reference_offset,
+    refine_period,
+)
 from .machine_config import MachineConfig, ModelPlan, load_machine_config, model_plan
 from .model_check import check_runs
 from .runs import IdentifyTask, RunEstimates, SkippedRun, run_tasks
@@ -887,6 +893,17 @@ def _cycle_reference(run: RunEstimates, table: EstimateTable, choice: WindowChoi
     if grid is None:
         return None
     same = abs(grid.step - step) < 1e-9 and abs(grid.window - choice.window) < 1e-9
+    n_max = base_choice.n_rows
+    if longer:
+        n_max = max(n_max, int(np.count_nonzero(
+            0.5 * (table.t_start + table.t_end)
+            <= run.t_first + BASELINE_MAX_SHARE * (run.t_last - run.t_first))))
+    if not same and reference_cycle(
+            table.t_start, run.t_first, table.theta, table.std, table.excitation, found[0],
+            channels, config.monitor.excitation_threshold, BASELINE_SAMPLES,
+            n_min=base_choice.n_rows, n_max=n_max, cycles=2 if longer else 1,
+            gain=PRECHECK_GAIN) is None:
+        return None  # not even roughly worth a second identification (module api.cycle)
     new_run = run if same else identify_again(grid.window,
                                               None if grid.window == grid.step
                                               else grid.step)
@@ -906,7 +923,7 @@ def _cycle_reference(run: RunEstimates, table: EstimateTable, choice: WindowChoi
         n_max = max(n_max, int(np.count_nonzero(centre <= new_run.t_first + BASELINE_MAX_SHARE
                                                 * (new_run.t_last - new_run.t_first))))
     ref = reference_cycle(new_table.t_start, new_run.t_first, new_table.theta, new_table.std,
-                          new_table.excitation, grid, channels,
+                          new_table.excitation, grid.n_phases * grid.step, channels,
                           config.monitor.excitation_threshold, BASELINE_SAMPLES,
                           n_min=new_base.n_rows, n_max=n_max, cycles=2 if longer else 1)
     if ref is None:

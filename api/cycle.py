@@ -15,7 +15,9 @@ therefore
 1. refines the period from the recording's 0.1-s speed profile (:func:`refine_period`:
    the autocorrelation's peak at the largest whole multiple of the period, to a
    fraction of a bin);
-2. places the windows on a grid that the period holds a whole number of times
+2. tries the comparison on the chosen windows (each against the reference window
+   nearest in phase, to half a step; :data:`PRECHECK_GAIN`) and, where it roughly
+   pays, places the windows on a grid that the period holds a whole number of times
    (:func:`aligned_grid`: a step of a whole number of decimated samples that divides
    the period's, as near the chosen step as may be), so that the window k cycles later
    holds the same motion;
@@ -61,6 +63,14 @@ from ._types import FloatArray
 #: A parameter is compared phase by phase when that cuts the robust scatter of its
 #: baseline estimates to below this share (a variance below a quarter).
 CYCLE_GAIN = 0.5
+#: The period is refined at most at this many multiples of it (its precision grows
+#: with the multiple; 8 gives milliseconds on the test set's cycles, and the cost of the
+#: search grows with it).
+MAX_MULTIPLE = 8
+#: Before the recording is identified again on the aligned grid, the comparison is
+#: tried on the chosen grid (each window against the reference window nearest in phase,
+#: to half a step): it must cut the scatter below this share, or nothing is done.
+PRECHECK_GAIN = 0.8
 #: The grid's phase may drift over the recording by at most this share of its step.
 CYCLE_DRIFT = 0.1
 #: An aligned step is taken within this factor of the chosen one.
@@ -78,7 +88,7 @@ def refine_period(profile: FloatArray, bin_s: float,
 
     The mean squared difference of the profile and itself shifted by a lag L,
     d(L) = mean((v_t - v_{t+L})^2), has its minimum at k periods. For k = 1, 2, ...
-    (lags up to half the profile) the minimum near k times the last period is located to
+    (lags up to half the profile, k at most MAX_MULTIPLE) the minimum near k times the last period is located to
     a fraction of a bin (parabola through it and its neighbours), and divided by k. The
     uncertainty is the lag shift that doubles the remaining mismatch d_min (the part of
     the motion that does not repeat), sqrt(2 d_min / d''), over k: a smooth profile
@@ -98,7 +108,7 @@ def refine_period(profile: FloatArray, bin_s: float,
         return None
     n = x.size
     period = float(coarse)
-    k_max = int(0.5 * n * bin_s // period)
+    k_max = min(MAX_MULTIPLE, int(0.5 * n * bin_s // period))
     found = None
     for k in range(1, k_max + 1):
         centre = k * period / bin_s
@@ -219,34 +229,45 @@ def _scatter(x: FloatArray) -> float:
 
 
 def reference_cycle(t_start: FloatArray, t_first: float, theta: FloatArray, std: FloatArray,
-                    excitation: FloatArray, grid: CycleGrid, channels: Sequence[Channel],
+                    excitation: FloatArray, period: float, channels: Sequence[Channel],
                     threshold: float, least: int, n_min: int, n_max: int,
-                    cycles: int = 1) -> CycleReference | None:
+                    cycles: int = 1, gain: float = CYCLE_GAIN) -> CycleReference | None:
     """The table referenced phase by phase, or None where it does not pay (module doc).
 
     ``t_start`` (n_rows,) are the windows' first sample times [s], ``t_first`` [s] the
-    recording's first; `least` compared estimates per channel are needed after the
-    reference cycle, within `n_max` rows; the baseline is at least `n_min` rows and
-    holds `cycles` whole cycles (the reference's own errors repeat every cycle: with 2,
-    the monitor's noise model sees all of them).
+    recording's first, `period` [s] the cycle's. The reference cycle is the windows
+    starting within the first period; each later window is compared with the one of
+    them nearest in phase (exact on a grid aligned with the cycle, to half a step on
+    another: :func:`aligned_grid`), none further than half a step. `least` compared
+    estimates per channel are needed after the reference cycle, within `n_max` rows;
+    the baseline is at least `n_min` rows and holds `cycles` whole cycles (the
+    reference's own errors repeat every cycle: with 2, the monitor's noise model sees
+    all of them). A channel is compared so where that cuts its scatter below `gain`.
     """
     n = theta.shape[0]
-    k = np.round((np.asarray(t_start, dtype=float) - t_first) / grid.step).astype(np.int64)
-    if n < 2 or np.any(np.diff(k) <= 0):
+    t0 = np.asarray(t_start, dtype=float) - t_first
+    if n < 3 or np.any(np.diff(t0) <= 0) or not period > 0:
         return None
-    phase = k % grid.n_phases
-    in_ref = k < grid.n_phases
-    n_ref = int(np.count_nonzero(in_ref))
-    if n_ref < 1 or n_ref >= n:
+    step = float(np.median(np.diff(t0)))
+    in_ref = t0 < period - 0.5 * step
+    ref_idx = np.nonzero(in_ref)[0]
+    n_ref = int(ref_idx.size)
+    if n_ref < 1 or n_ref >= n or np.any(ref_idx != np.arange(n_ref)):
         return None
-    ref_row = np.full(grid.n_phases, -1, dtype=np.int64)
-    ref_row[phase[in_ref]] = np.nonzero(in_ref)[0]
-    has_ref = ref_row[phase] >= 0
-    r = np.where(has_ref, ref_row[phase], 0)
-    whole = np.nonzero(k >= cycles * grid.n_phases - 1)[0]
+    # the reference window nearest in phase (circular), by bisection on its start times
+    phase_t = np.mod(t0, period)
+    ref_t = t0[:n_ref]
+    hi = np.clip(np.searchsorted(ref_t, phase_t), 0, n_ref - 1)
+    lo = np.clip(hi - 1, 0, n_ref - 1)
+    cand = np.stack([lo, hi, np.zeros_like(hi), np.full_like(hi, n_ref - 1)], axis=1)
+    dist = np.abs((phase_t[:, None] - ref_t[cand] + 0.5 * period) % period - 0.5 * period)
+    best = np.argmin(dist, axis=1)
+    r = cand[np.arange(n), best]
+    has_ref = dist[np.arange(n), best] <= 0.5 * step + 1e-9
+    whole = np.nonzero(t0 >= cycles * period - 0.5 * step)[0]
     if not whole.size:
         return None
-    n_cycles = int(whole[0]) + 1
+    n_cycles = int(whole[0])
     excited = (excitation >= threshold) & np.isfinite(std)
     new_theta = theta.copy()
     new_std = std.copy()
@@ -278,7 +299,7 @@ def reference_cycle(t_start: FloatArray, t_first: float, theta: FloatArray, std:
         s_new = _scatter(np.where(ok & after, ref_values, np.nan))
         s_old = _scatter(np.where(after & np.all(excited[:, cols], axis=1), plain[:, c],
                                   np.nan))
-        if not (s_new < CYCLE_GAIN * s_old):
+        if not (s_new < gain * s_old):
             continue
         at_mean = theta[0].copy()
         at_mean[cols] = mean_ref

@@ -66,7 +66,7 @@ def test_a_phase_dependent_bias_is_compared_phase_by_phase_and_a_steady_one_is_n
     grid = aligned_grid(7.5, 0.01, 0.5, 0.5, 60.0)
     assert grid.n_phases == 15
     t, theta, std, exc = _table(8, 15, bias=1.0, noise=0.05)
-    ref = reference_cycle(t, 0.0, theta, std, exc, grid, chans, 0.05, 20, n_min=40, n_max=40)
+    ref = reference_cycle(t, 0.0, theta, std, exc, 7.5, chans, 0.05, 20, n_min=40, n_max=40)
     assert ref is not None and ref.reference_rows == 15 and ref.n_rows == 40
     p = ref.parameters["coulomb_x"]
     assert p["scatter"] < 0.15 < 0.3 < p["plain_scatter"]
@@ -74,22 +74,21 @@ def test_a_phase_dependent_bias_is_compared_phase_by_phase_and_a_steady_one_is_n
     assert abs(p["level"] - np.mean(theta[:15, 0])) < 1e-12
     # no bias to remove: the phase-matched difference only adds the reference's noise
     t, theta, std, exc = _table(8, 15, bias=0.0, noise=0.05)
-    assert reference_cycle(t, 0.0, theta, std, exc, grid, chans, 0.05, 20, n_min=40,
+    assert reference_cycle(t, 0.0, theta, std, exc, 7.5, chans, 0.05, 20, n_min=40,
                            n_max=40) is None
 
 
 def test_a_change_inside_the_reference_cycle_is_told_apart_from_a_steady_baseline():
     chans = (Channel(axis="x", parameter="coulomb", sources=(0,)),)
-    grid = aligned_grid(7.5, 0.01, 0.5, 0.5, 60.0)
     settings = MonitorSettings()
     t, theta, std, exc = _table(8, 15, bias=1.0, noise=0.05, change=1.2, at=10)
-    ref = reference_cycle(t, 0.0, theta, std, exc, grid, chans, 0.05, 20, n_min=40, n_max=40)
+    ref = reference_cycle(t, 0.0, theta, std, exc, 7.5, chans, 0.05, 20, n_min=40, n_max=40)
     hit = reference_offset(ref, chans, settings.min_change_for)
     # 10 of 15 phases of the reference are before the change: of the 25 baseline
     # estimates after it (phases 0-14, then 0-9), 20 differ from their reference by 1.2
     assert hit["coulomb_x"]["change"] == pytest.approx(1.2 * 20 / 25, abs=0.1)
     t, theta, std, exc = _table(8, 15, bias=1.0, noise=0.05)
-    ref = reference_cycle(t, 0.0, theta, std, exc, grid, chans, 0.05, 20, n_min=40, n_max=40)
+    ref = reference_cycle(t, 0.0, theta, std, exc, 7.5, chans, 0.05, 20, n_min=40, n_max=40)
     assert reference_offset(ref, chans, settings.min_change_for) == {}
 
 
