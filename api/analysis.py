@@ -368,6 +368,12 @@ def analyze(
                 "n_estimates": l_base.n_rows,
                 "t_end": float(l_table.t_end[l_base.n_rows - 1]),
                 "reason": l_base.reason}
+    if (len(runs) == 1 and config.baseline_duration is None
+            and config.baseline_fraction is None and config.baseline_min_samples is None):
+        span = float(table.t_end[table.baseline][-1] - table.t_start[0]) if (
+            table.baseline.any()) else 0.0
+        if runs[0].t_last - runs[0].t_first < SHORT_BASELINE / BASELINE_SHARE:
+            health, alarms = _withhold_small_alarms(health, alarms, channels, config, span)
     chosen = _settings_chosen(config, choice, base_choice, table, runs)
     if "longer_baseline" in base_info:
         chosen["longer_baseline"] = dict(base_info["longer_baseline"])
@@ -443,6 +449,64 @@ def _decide_undecided(health: dict, alarms: list, undecided: Sequence[str], long
         alarms = [a for a in alarms if a.get("axis") not in taken] + [
             a for a in l_alarms if a.get("axis") in taken]
     return health, alarms
+
+
+#: A single recording shorter than 60 s has a default baseline shorter than this [s]
+#: (the healthy stretch a 60-s recording gives, issue 7): it has seen little of its
+#: motion's slow variation (a 20-s speed swing, a 40-s mix of segments).
+SHORT_BASELINE = 20.0
+
+
+def _withhold_small_alarms(health: dict, alarms: list, channels: Sequence[Channel],
+                           config: MachineConfig, span: float) -> tuple[dict, list]:
+    """On a recording shorter than SHORT_BASELINE / BASELINE_SHARE (60 s), whose baseline
+    (`span` [s]) is shorter than SHORT_BASELINE, an alarm needs a change of
+    BASELINE_STEP_FACTOR smallest changes: motion the short baseline never
+    held moves an estimate by about one. On two healthy 30-s mixes (7.4-s baselines)
+    y's Coulomb estimate fell by 1.05 and 1.2 smallest changes as the circle's speed
+    fell, and raised a wear and a change; the baseline's own step test uses the same
+    factor for the same reason. A smaller alarm is withheld and its axis is
+    ``not_enough_baseline`` with ``withheld`` = {parameter: change, min_change,
+    needed}, unless another of its alarms stands."""
+    if span >= SHORT_BASELINE or not alarms:
+        return health, alarms
+    by_key = {ch.key: ch for ch in channels}
+    keep, small = [], {}
+    for a in alarms:
+        ch = by_key.get(f"{a.get('parameter')}_{a.get('axis')}")
+        mag, base = a.get("magnitude"), a.get("baseline")
+        if ch is None or mag is None or base is None:
+            keep.append(a)
+            continue
+        least = float(config.monitor.min_change_for(ch, float(base)))
+        if abs(float(mag)) < BASELINE_STEP_FACTOR * least:
+            small.setdefault(ch.axis, {})[ch.parameter] = {
+                "change": float(mag), "min_change": least,
+                "needed": BASELINE_STEP_FACTOR * least}
+        else:
+            keep.append(a)
+    if not small:
+        return health, alarms
+    health = dict(health)
+    standing = {a.get("axis") for a in keep}
+    for axis, found in small.items():
+        h = dict(health[axis])
+        h["withheld"] = found
+        if axis not in standing and h.get("status") in FAULT_STATUSES:
+            h["status"] = "not_enough_baseline"
+            h["baseline_needed"] = SHORT_BASELINE - span
+            h["recording_needed"] = SHORT_BASELINE / BASELINE_SHARE
+            h["reason"] = (
+                f"the baseline ({span:.3g} s) has seen little of the motion: "
+                + ", ".join(f"{k} changed by {v['change']:+.3g}, "
+                            f"{abs(v['change']) / v['min_change']:.1f} smallest changes, "
+                            f"below the {BASELINE_STEP_FACTOR:g} an alarm needs on a "
+                            "baseline this short" for k, v in found.items())
+                + f": a fault or motion the baseline never held, not told apart; about "
+                f"{SHORT_BASELINE - span:.0f} s more of healthy recording are needed (a "
+                f"recording of about {SHORT_BASELINE / BASELINE_SHARE:.0f} s at the defaults)")
+        health[axis] = h
+    return health, keep
 
 
 def _place_runs(runs: Sequence[RunEstimates], window: float,

@@ -88,8 +88,9 @@ def refine_period(profile: FloatArray, bin_s: float,
 
     The mean squared difference of the profile and itself shifted by a lag L,
     d(L) = mean((v_t - v_{t+L})^2), has its minimum at k periods. For k = 1, 2, ...
-    (lags up to half the profile, k at most MAX_MULTIPLE) the minimum near k times the last period is located to
-    a fraction of a bin (parabola through it and its neighbours), and divided by k. The
+    (lags up to half the profile, k at most MAX_MULTIPLE) the minimum near k times the
+    last period is located to a fraction of a bin (parabola through it and its
+    neighbours), and divided by k. The
     uncertainty is the lag shift that doubles the remaining mismatch d_min (the part of
     the motion that does not repeat), sqrt(2 d_min / d''), over k: a smooth profile
     (a slow speed swing) has a flat minimum and determines its period poorly, sharp

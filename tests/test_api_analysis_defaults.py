@@ -394,3 +394,29 @@ def test_a_trend_moved_below_the_detectable_change_is_not_called_healthy(seed) -
             # the trend lags the step: measured -1.04 to -2.0 N
             assert -2.7 < drift["coulomb"]["change"] < -drift["coulomb"]["min_change"]
             assert drift["coulomb"]["min_change"] == pytest.approx(1.0, rel=0.1)  # 10 % of the mean
+
+
+def test_an_alarm_on_a_short_baseline_needs_two_smallest_changes() -> None:
+    """Below 60 s (a baseline under 20 s) a change of 1.2 smallest changes is withheld
+    and said (two healthy 30-s mixes raised such alarms from motion the baseline never
+    held); one of 3 stands, and a 20-s baseline keeps both."""
+    from api.analysis import _withhold_small_alarms
+    from api.machine_config import MachineConfig
+    from monitor.channels import Channel
+
+    chans = (Channel(axis="y", parameter="coulomb", sources=(0,)),
+             Channel(axis="x", parameter="coulomb", sources=(1,)))
+    health = {"y": {"status": "wear", "reason": None}, "x": {"status": "break"}}
+    alarms = [{"axis": "y", "parameter": "coulomb", "magnitude": -0.60, "baseline": 5.0},
+              {"axis": "x", "parameter": "coulomb", "magnitude": 2.4, "baseline": 8.0}]
+    config = MachineConfig()
+    out, kept = _withhold_small_alarms(health, alarms, chans, config, 7.4)
+    assert [a["axis"] for a in kept] == ["x"]
+    assert out["x"]["status"] == "break"
+    y = out["y"]
+    assert y["status"] == "not_enough_baseline"
+    assert y["withheld"]["coulomb"]["change"] == -0.60
+    assert y["withheld"]["coulomb"]["needed"] == pytest.approx(1.0)  # 2 x 10 % of 5 N
+    assert "1.2 smallest changes" in y["reason"] and "about 13 s more" in y["reason"]
+    same, all_kept = _withhold_small_alarms(health, alarms, chans, config, 20.0)
+    assert all_kept == alarms and same == health
