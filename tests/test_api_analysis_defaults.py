@@ -309,18 +309,28 @@ def test_dwell_motion_overlaps_windows_and_says_what_it_cannot_resolve(dwell_rec
         assert window["step"] == pytest.approx(window["value"] / 2)
         assert "overlapping" in window["reason"]
         assert r.chosen["baseline"]["duration"] < 20.0  # measured 14.0 and 14.6 s
-        # the windowed estimates scatter with the moves they hold: the baseline resolves
-        # only changes of 5.9 N (break) and 13.4 N (healthy) on y's Coulomb level of
-        # 3.7 N, x's only 17 N and 9.9 N on 8.5 N (measured), so no alarm says nothing
-        # about the +1.9 N break: not healthy, and no wrong alarm
-        assert r.alarms == ()
-        for axis in ("x", "y"):
+        # the windowed estimates scatter with the moves they hold: the default baseline
+        # resolves only changes of 17 N (break) and 9.9 N (healthy) on x's Coulomb level
+        # of 8.5 N, y's only 5.9 N and 13.4 N on 3.7 N (measured)
+        for axis in ("x", "y") if name == "healthy" else ("x",):
             h = r.health[axis]
             assert h["status"] == "not_enough_baseline"
             coulomb = h["unresolved"]["coulomb"]
             assert coulomb["detectable_change"] > 2.0 * RESOLUTION_FACTOR * coulomb["min_change"]
             assert "no alarm does not mean healthy" in h["reason"]
             assert h["baseline_needed"] > 0
+        if name == "healthy":
+            assert r.alarms == ()
+            continue
+        # the moves repeat every 7.2 s: compared phase by phase from a baseline of two
+        # cycles (api.cycle), y's +1.85 N break is found (measured: onset 34.65 s,
+        # +1.82 N [1.63, 2.01])
+        assert r.health["y"]["decided_by"] == "longer_baseline"
+        [alarm] = r.alarms
+        assert (alarm["axis"], alarm["parameter"], alarm["kind"]) == ("y", "coulomb", "break")
+        assert abs(alarm["onset"] - 35.0) < 1.0
+        low, high = alarm["magnitude_interval"]
+        assert low < 0.5 * 3.7 < high
 
 
 def test_window_step_needs_a_window_it_divides() -> None:
