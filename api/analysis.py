@@ -328,13 +328,18 @@ def analyze(
     base_choice = _baseline_rows(table, runs, config, channels, choice)
     compared_table = table
     cycle_info = None
-    if (len(runs) == 1 and config.window is None and config.baseline_duration is None
-            and config.baseline_fraction is None and config.baseline_min_samples is None):
+    # a single recording at the default baseline: its motion's cycle may be used
+    auto = (len(runs) == 1 and config.baseline_duration is None
+            and config.baseline_fraction is None and config.baseline_min_samples is None)
+
+    def identify_again(w: float, s: float | None) -> RunEstimates | SkippedRun:
+        return run_tasks([task(sources[0], reference=reference, span=None, window=w,
+                               window_step=s)], scheduler=scheduler, workers=1,
+                         progress=None)[0]
+
+    if auto and config.window is None:
         cycled = _cycle_reference(runs[0], table, choice, config, channels, base_choice,
-                                  lambda w, s: run_tasks(
-                                      [task(sources[0], reference=reference, span=None,
-                                            window=w, window_step=s)],
-                                      scheduler=scheduler, workers=1, progress=None)[0])
+                                  identify_again)
         if cycled is not None:
             runs, table, compared_table, choice, base_choice, cycle_info = cycled
             time_base, offsets = _place_runs(runs, choice.window, ordering)
@@ -342,18 +347,14 @@ def analyze(
     judged = _judge(runs, table, compared_table, choice, base_choice, cycle_info, config,
                     channels, offsets, sources[0].kind)
     table, used, stale_after, health, alarms, trends, base_info, result, notes = judged
-    undecided = [a for a, h in health.items() if h.get("status") == "not_enough_baseline"]
-    if (undecided and len(runs) == 1 and config.window is None
-            and config.baseline_duration is None and config.baseline_fraction is None
-            and config.baseline_min_samples is None):
-        # axes the default baseline cannot decide: a repeating motion compared phase by
-        # phase from a longer baseline (its first cycles, at most half the recording)
+    # axes the default baseline cannot decide, with no change found inside it (a fault
+    # there is only more inside a longer one): a repeating motion compared phase by
+    # phase from a longer baseline (its first cycles, at most half the recording)
+    undecided = [a for a, h in health.items() if h.get("status") == "not_enough_baseline"
+                 and not h.get("baseline_change")]
+    if undecided and auto and config.window is None:
         longer = _cycle_reference(runs[0], table, choice, config, channels, base_choice,
-                                  lambda w, s: run_tasks(
-                                      [task(sources[0], reference=reference, span=None,
-                                            window=w, window_step=s)],
-                                      scheduler=scheduler, workers=1, progress=None)[0],
-                                  longer=True)
+                                  identify_again, longer=True)
         if longer is not None and longer[4].n_rows > base_choice.n_rows:
             l_runs, l_table, l_compared, l_choice, l_base, l_info = longer
             l_offsets = _place_runs(l_runs, l_choice.window, ordering)[1]
@@ -368,12 +369,10 @@ def analyze(
                 "n_estimates": l_base.n_rows,
                 "t_end": float(l_table.t_end[l_base.n_rows - 1]),
                 "reason": l_base.reason}
-    if (len(runs) == 1 and config.baseline_duration is None
-            and config.baseline_fraction is None and config.baseline_min_samples is None):
+    if auto and runs[0].t_last - runs[0].t_first < SHORT_BASELINE / BASELINE_SHARE:
         span = float(table.t_end[table.baseline][-1] - table.t_start[0]) if (
             table.baseline.any()) else 0.0
-        if runs[0].t_last - runs[0].t_first < SHORT_BASELINE / BASELINE_SHARE:
-            health, alarms = _withhold_small_alarms(health, alarms, channels, config, span)
+        health, alarms = _withhold_small_alarms(health, alarms, channels, config, span)
     chosen = _settings_chosen(config, choice, base_choice, table, runs)
     if "longer_baseline" in base_info:
         chosen["longer_baseline"] = dict(base_info["longer_baseline"])
@@ -425,9 +424,10 @@ def _judge(runs: Sequence[RunEstimates], table: EstimateTable, compared_table: E
 
 def _decide_undecided(health: dict, alarms: list, undecided: Sequence[str], longer: tuple,
                       info: Mapping) -> tuple[dict, list]:
-    """Axes the default baseline left ``not_enough_baseline`` take the answer of the
-    longer, phase-by-phase baseline where it decides (healthy or an alarm); the others
-    keep theirs. An axis with an alarm from the default baseline is never re-judged."""
+    """Axes the default baseline left ``not_enough_baseline`` (`undecided`: none with a
+    change inside it) take the answer of the longer, phase-by-phase baseline where it
+    decides (healthy or an alarm), with its alarms; the others keep theirs. An axis with
+    an alarm from the default baseline is not undecided and is never re-judged."""
     l_health, l_alarms = longer[3], longer[4]
     health = dict(health)
     taken = set()
@@ -440,8 +440,8 @@ def _decide_undecided(health: dict, alarms: list, undecided: Sequence[str], long
         h["decided_by"] = "longer_baseline"
         t_ref = info.get("t_reference_end")
         why = (f"decided with a longer baseline (its motion compared phase by phase, "
-               f"reference cycle to t = {t_ref:.4g} s): the default baseline "
-               f"resolved too little ({health[axis].get('reason')})")
+               f"reference cycle to t = {t_ref:.4g} s), where the default baseline could "
+               f"not decide ({health[axis].get('reason')})")
         h["reason"] = why if not h.get("reason") else h["reason"] + "; " + why
         health[axis] = h
         taken.add(axis)
