@@ -346,12 +346,16 @@ def analyze(
     window = choice.window
     judged = _judge(runs, table, compared_table, choice, base_choice, cycle_info, config,
                     channels, offsets, sources[0].kind)
-    table, used, stale_after, health, alarms, trends, base_info, result, notes = judged
+    table, used, stale_after, health, alarms, trends, base_info, result, notes = judged[:9]
     # axes the default baseline cannot decide, with no change found inside it (a fault
     # there is only more inside a longer one): a repeating motion compared phase by
     # phase from a longer baseline (its first cycles, at most half the recording)
     undecided = [a for a, h in health.items() if h.get("status") == "not_enough_baseline"
                  and not h.get("baseline_change")]
+    axis_series: dict[str, tuple] = {}
+    if cycle_info is not None and result is not None:
+        axis_series = {a: (judged[9], result, tuple(cycle_info.get("parameters") or ()))
+                       for a in health}
     if undecided and auto and config.window is None:
         longer = _cycle_reference(runs[0], table, choice, config, channels, base_choice,
                                   identify_again, longer=True)
@@ -363,6 +367,10 @@ def analyze(
             health, alarms = _decide_undecided(health, alarms, undecided, l_judged, l_info)
             trends = {a: (l_judged[5].get(a, t) if health[a].get("decided_by") else t)
                       for a, t in trends.items()}
+            axis_series.update({a: (l_judged[9], l_judged[7],
+                                    tuple(l_info.get("parameters") or ()))
+                                for a in undecided
+                                if health[a].get("decided_by") == "longer_baseline"})
             base_info["longer_baseline"] = {
                 "axes": sorted(a for a in undecided
                                if health[a].get("decided_by") == "longer_baseline"),
@@ -388,7 +396,7 @@ def analyze(
         trends=MappingProxyType(trends), baseline=MappingProxyType(base_info),
         monitor_result=result, config=used, chosen=MappingProxyType(chosen),
         warnings=tuple(f"skipped {r.source.path}: {r.reason}" for r in skipped) + tuple(notes),
-        skipped=skipped,
+        skipped=skipped, axis_series=MappingProxyType(axis_series),
     )
     if out_path is not None:
         files = write_report(report, out_path, plots=plots)
@@ -402,7 +410,8 @@ def _judge(runs: Sequence[RunEstimates], table: EstimateTable, compared_table: E
            source_kind: str) -> tuple:
     """Monitor the (compared) estimates from the chosen baseline and read the health:
     the table with its baseline marked, the settings used, stale_after, health, alarms,
-    trends, the baseline's info, the monitor's result and the notes."""
+    trends, the baseline's info, the monitor's result, the notes and the compared table
+    (the estimates the monitor saw, baseline marked)."""
     baseline_n = base_choice.n_rows
     table = replace(table, baseline=np.arange(table.n_rows) < baseline_n)
     stale_after = stale_after_from(table, channels, baseline_n, choice.window, config)
@@ -419,7 +428,8 @@ def _judge(runs: Sequence[RunEstimates], table: EstimateTable, compared_table: E
         base_info["cycle"] = cycle_info
         health = _reference_cycle_health(health, cycle_info, channels)
     health, alarms = _gate_on_model(health, alarms, choice.baseline_fits, source_kind, used)
-    return table, used, stale_after, health, alarms, trends, base_info, result, notes
+    return (table, used, stale_after, health, alarms, trends, base_info, result, notes,
+            compared_table)
 
 
 def _decide_undecided(health: dict, alarms: list, undecided: Sequence[str], longer: tuple,

@@ -136,6 +136,15 @@ class AnalysisReport:
         Recordings too short to identify, left out of the history.
     files : tuple of Path
         Files written (empty without ``out_dir``).
+    axis_series : mapping
+        {axis: (EstimateTable, monitor.MonitorResult, compared keys)} where a repeating motion was
+        compared phase by phase (api.cycle): the estimates the monitor saw (each minus
+        its phase's reference, plus the reference's mean) and its series, which the
+        axis's health, trends, alarms and trend plot come from; for an axis decided
+        from a longer baseline (``decided_by = "longer_baseline"``) those of that
+        baseline, on the grid of its cycle. The keys (``coulomb_y``, ...) name the
+        channels compared phase by phase (the others as identified). ``estimates``
+        (estimates.csv) stay the estimates as identified.
     """
 
     runs: tuple[RunEstimates, ...]
@@ -154,6 +163,8 @@ class AnalysisReport:
     skipped: tuple[SkippedRun, ...] = ()
     files: tuple[Path, ...] = ()
     out_dir: Path | None = None
+    axis_series: Mapping[str, tuple[EstimateTable, object, tuple[str, ...]]] = field(
+        default_factory=dict)
 
     @property
     def labels(self) -> tuple[str, ...]:
@@ -287,8 +298,8 @@ def plot_trends(report: AnalysisReport, axis: str, path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    result = report.monitor_result
-    table = report.estimates
+    table, result, compared_keys = report.axis_series.get(
+        axis, (report.estimates, report.monitor_result, ()))
     params = list(report.health[axis].get("parameters", {}))
     t0 = float(table.t_history[0])
     x = table.t_history - t0
@@ -302,9 +313,12 @@ def plot_trends(report: AnalysisReport, axis: str, path: Path) -> Path:
         c = result.keys.index(key)
         value, std = channel_series(table, parameter, axis)
         ok = np.asarray(result.valid[:, c], dtype=bool)
+        compared = key in compared_keys
         unit = report.trends[axis].get(parameter, {}).get("unit") or ""
         ax.errorbar(x[ok], value[ok], yerr=1.96 * np.nan_to_num(std[ok], posinf=0.0),
-                    fmt=".", ms=3, lw=0.6, color="tab:blue", label="estimate +/- 95 %")
+                    fmt=".", ms=3, lw=0.6, color="tab:blue",
+                    label=("estimate - its phase's reference + its mean, +/- 95 %"
+                           if compared else "estimate +/- 95 %"))
         if (~ok).any():
             ax.plot(x[~ok], value[~ok], "x", ms=3, color="0.6", label="not excited")
         ax.plot(x, result.level[:, c], color="k", lw=0.9, label="Kalman trend")
@@ -325,11 +339,13 @@ def plot_trends(report: AnalysisReport, axis: str, path: Path) -> Path:
                 ax.axvspan(lo - t0, hi - t0, color=color, alpha=0.15)
             ax.axvline(alarm.onset - t0, color=color, lw=1.2,
                        label=f"{alarm.kind} ({alarm.direction}) onset")
-        ax.set_ylabel(f"{parameter} [{unit}]")
+        ax.set_ylabel(f"{parameter} [{unit}]" + ("\nphase by phase" if compared else ""))
         ax.grid(alpha=0.3)
         ax.legend(fontsize=6, loc="best", ncol=3)
     status = report.health[axis]["status"]
-    axes[0, 0].set_title(f"axis {axis}: {status} ({len(report.runs)} run(s), "
+    longer = (" from a longer baseline" if report.health[axis].get("decided_by")
+              == "longer_baseline" else "")
+    axes[0, 0].set_title(f"axis {axis}: {status}{longer} ({len(report.runs)} run(s), "
                          f"{table.n_rows} estimates)")
     label = "history time since the first estimate [s]"
     if report.time_base == "unix":

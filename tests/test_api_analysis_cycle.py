@@ -142,9 +142,16 @@ def test_an_axis_the_default_baseline_cannot_decide_is_decided_from_two_cycles(
     path, truth = _made_alone(tmp_path_factory, 1, 6, 4)
     assert truth["kind"] == "none"
     report = analyze([path], machine_config=machine_config_from_mapping(GEOMETRY),
-                     workers=1)
+                     workers=1, out_dir=tmp_path_factory.mktemp("report"))
     longer = report.chosen["longer_baseline"]
     assert longer["axes"] == ["y"]
+    # y's plot and trends come from the longer baseline's own estimates and monitor
+    assert set(report.axis_series) == {"y"}
+    y_table, y_result, _ = report.axis_series["y"]
+    assert int(np.count_nonzero(y_table.baseline)) == longer["n_estimates"]
+    assert int(np.count_nonzero(report.estimates.baseline)) < longer["n_estimates"]
+    assert y_result.level.shape[0] == y_table.n_rows
+    assert any(p.name == "trend_y.png" and p.stat().st_size > 10_000 for p in report.files)
     assert longer["t_end"] == pytest.approx(40.0, abs=0.1)  # two cycles, a third of it
     y = report.health["y"]
     assert (y["status"], y["decided_by"]) == ("healthy", "longer_baseline")
