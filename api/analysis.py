@@ -377,6 +377,16 @@ def analyze(
                 "n_estimates": l_base.n_rows,
                 "t_end": float(l_table.t_end[l_base.n_rows - 1]),
                 "reason": l_base.reason}
+    # axes whose default baseline holds a step that stayed: the baseline ends before it
+    stepped = {a: h["baseline_change"] for a, h in health.items()
+               if h.get("status") == "not_enough_baseline" and h.get("baseline_change")
+               and all("at" in v for v in h["baseline_change"].values())}
+    if stepped and auto and cycle_info is None and result is not None:
+        health, alarms, trends, series = _before_the_step(
+            stepped, health, alarms, trends, base_info, table, choice, config, channels,
+            lambda d: analyze(paths, machine_config=replace(config, baseline_duration=d),
+                              scheduler=scheduler, workers=1))
+        axis_series.update(series)
     if auto and runs[0].t_last - runs[0].t_first < SHORT_BASELINE / BASELINE_SHARE:
         span = float(table.t_end[table.baseline][-1] - table.t_start[0]) if (
             table.baseline.any()) else 0.0
@@ -384,6 +394,8 @@ def analyze(
     chosen = _settings_chosen(config, choice, base_choice, table, runs)
     if "longer_baseline" in base_info:
         chosen["longer_baseline"] = dict(base_info["longer_baseline"])
+    if "before_step" in base_info:
+        chosen["before_step"] = dict(base_info["before_step"])
     if cycle_info is not None:
         chosen["cycle"] = {k: v for k, v in cycle_info.items() if k != "offsets"}
     chosen["monitor"]["stale_after"] = {"value": stale_after, "reason": (
@@ -459,6 +471,76 @@ def _decide_undecided(health: dict, alarms: list, undecided: Sequence[str], long
         alarms = [a for a in alarms if a.get("axis") not in taken] + [
             a for a in l_alarms if a.get("axis") in taken]
     return health, alarms
+
+
+def _before_the_step(stepped: Mapping[str, Mapping], health: dict, alarms: list,
+                     trends: dict, base_info: dict, table: EstimateTable,
+                     choice: WindowChoice, config: MachineConfig,
+                     channels: Sequence[Channel], analyze_again: Callable
+                     ) -> tuple[dict, list, dict, dict]:
+    """Axes whose default baseline holds a step that stayed (`stepped`: {axis:
+    baseline_change}, from :func:`baseline_steadiness`) judged again from the stretch
+    before the step: the recording analysed again (`analyze_again(duration)`) as if the
+    machine config said ``[baseline] duration`` = the time to a window before the first
+    estimate at the new level, with the window chosen for that stretch. The axis takes
+    that answer only where two tests agree: the shorter baseline calibrates, and its
+    first alarm on the axis is of a parameter that stepped, in the step's direction;
+    else it stays ``not_enough_baseline``, with the reason. A shorter baseline than
+    SHORT_BASELINE needs BASELINE_STEP_FACTOR smallest changes for an alarm
+    (:func:`_withhold_small_alarms`). ``base_info["before_step"]`` records what was
+    tried per axis; the last item is {axis: (table, monitor result, ())} of the axes
+    taken (AnalysisReport.axis_series)."""
+    health, alarms, trends = dict(health), list(alarms), dict(trends)
+    tried, series = {}, {}
+    for axis, hits in stepped.items():
+        t_step = min(float(v["at"]) for v in hits.values())
+        n_rows = int(np.count_nonzero(table.t_history <= t_step - choice.window))
+        duration = float(table.t_end[n_rows - 1] - table.t_start[0]) if n_rows else 0.0
+        entry = {"t_step": t_step, "duration": duration, "taken": False}
+        tried[axis] = entry
+        if duration < 2.0 * choice.window:
+            entry["reason"] = f"no healthy stretch before the step at t = {t_step:.4g} s"
+            continue
+        try:
+            again = analyze_again(duration)
+        except ValueError as exc:  # too short to identify the baseline stretch, ...
+            entry["reason"] = f"the stretch before the step could not be analysed: {exc}"
+            continue
+        s_health, s_alarms = dict(again.health), list(again.alarms)
+        entry["window"] = again.config.window
+        entry["n_estimates"] = int(np.count_nonzero(again.estimates.baseline))
+        if duration < SHORT_BASELINE:
+            s_health, s_alarms = _withhold_small_alarms(s_health, s_alarms, channels,
+                                                        config, duration)
+        h = s_health.get(axis) or {}
+        first = sorted((a for a in s_alarms if a.get("axis") == axis),
+                       key=lambda a: float(a.get("onset") or math.inf))
+        agree = bool(first) and first[0].get("parameter") in hits and (
+            float(first[0].get("magnitude") or 0.0) * float(
+                hits[first[0]["parameter"]]["change"]) > 0)
+        if h.get("status") not in FAULT_STATUSES or not agree:
+            entry["reason"] = ("the baseline before the step " + (
+                f"gives {h.get('status')}" if not first else
+                f"alarms on {first[0].get('parameter')} {first[0].get('direction')}")
+                + ", not the step found inside the default baseline")
+            continue
+        h = dict(h)
+        h["decided_by"] = "before_step"
+        h["baseline_change"] = dict(hits)
+        steps = ", ".join(f"{k} by {v['change']:+.3g} at about t = {v['at']:.4g} s"
+                          for k, v in hits.items())
+        why = (f"decided with the baseline before the step found inside the default one "
+               f"({steps}; [baseline] duration = {duration:.4g} s, window "
+               f"{again.config.window:.3g} s)")
+        h["reason"] = why if not h.get("reason") else h["reason"] + "; " + why
+        health[axis] = h
+        alarms = [a for a in alarms if a.get("axis") != axis] + [
+            a for a in s_alarms if a.get("axis") == axis]
+        trends[axis] = dict(again.trends).get(axis, trends.get(axis))
+        series[axis] = (again.estimates, again.monitor_result, ())
+        entry["taken"] = True
+    base_info["before_step"] = tried
+    return health, alarms, trends, series
 
 
 #: A single recording shorter than 60 s has a default baseline shorter than this [s]

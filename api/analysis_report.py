@@ -137,14 +137,16 @@ class AnalysisReport:
     files : tuple of Path
         Files written (empty without ``out_dir``).
     axis_series : mapping
-        {axis: (EstimateTable, monitor.MonitorResult, compared keys)} where a repeating motion was
-        compared phase by phase (api.cycle): the estimates the monitor saw (each minus
-        its phase's reference, plus the reference's mean) and its series, which the
-        axis's health, trends, alarms and trend plot come from; for an axis decided
-        from a longer baseline (``decided_by = "longer_baseline"``) those of that
-        baseline, on the grid of its cycle. The keys (``coulomb_y``, ...) name the
-        channels compared phase by phase (the others as identified). ``estimates``
-        (estimates.csv) stay the estimates as identified.
+        {axis: (EstimateTable, monitor.MonitorResult, compared keys)} for the axes not
+        judged on `estimates` and `monitor_result` alone, whose health, trends, alarms
+        and trend plot come from these: where a repeating motion was compared phase by
+        phase (api.cycle), the estimates the monitor saw (each minus its phase's
+        reference, plus the reference's mean; the keys, ``coulomb_y``, ..., name the
+        channels so compared); an axis decided from a longer baseline (``decided_by =
+        "longer_baseline"``), that baseline's, on the grid of its cycle; an axis
+        decided from the baseline before a step inside the default one (``decided_by
+        = "before_step"``), the analysis from that baseline. ``estimates``
+        (estimates.csv) stay the default analysis's estimates as identified.
     """
 
     runs: tuple[RunEstimates, ...]
@@ -343,8 +345,9 @@ def plot_trends(report: AnalysisReport, axis: str, path: Path) -> Path:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=6, loc="best", ncol=3)
     status = report.health[axis]["status"]
-    longer = (" from a longer baseline" if report.health[axis].get("decided_by")
-              == "longer_baseline" else "")
+    longer = {"longer_baseline": " from a longer baseline",
+              "before_step": " from the baseline before a step"}.get(
+        str(report.health[axis].get("decided_by")), "")
     axes[0, 0].set_title(f"axis {axis}: {status}{longer} ({len(report.runs)} run(s), "
                          f"{table.n_rows} estimates)")
     label = "history time since the first estimate [s]"

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 
@@ -14,8 +12,7 @@ from api.testset import generate_recording, recording_set
 from monitor import MonitorSettings
 from monitor.channels import Channel
 from plant.recording import write_recording
-
-GEOMETRY = {"model": {"spatial_frequency": 2.0 * math.pi / 0.12}}
+from tests._testset_cases import GEOMETRY, made_alone
 
 
 def _moves(period: float, t: np.ndarray) -> np.ndarray:
@@ -126,20 +123,12 @@ def test_repeated_moves_are_compared_phase_by_phase_and_a_break_is_still_found(m
     assert report.chosen["baseline"]["t_end"] <= 60.0 / 2.0
 
 
-def _made_alone(tmp_path_factory, seed: int, per_group: int, index: int):
-    case = next(c for c in recording_set(seed=seed, per_group=per_group) if c.index == index)
-    samples, truth = generate_recording(case)
-    path = tmp_path_factory.mktemp(f"set{seed}_{index}") / "recording.parquet"
-    write_recording(samples, path)
-    return path, truth
-
-
 @pytest.mark.slow
 def test_an_axis_the_default_baseline_cannot_decide_is_decided_from_two_cycles(
         tmp_path_factory):
     # a healthy 120-s circle whose speed swings (20-s cycle), PID + feed-forward, no q_ref:
     # the fresh set's (seed 1) recording 4 made alone
-    path, truth = _made_alone(tmp_path_factory, 1, 6, 4)
+    path, truth = made_alone(tmp_path_factory, 1, 6, 4)
     assert truth["kind"] == "none"
     report = analyze([path], machine_config=machine_config_from_mapping(GEOMETRY),
                      workers=1, out_dir=tmp_path_factory.mktemp("report"))
@@ -165,7 +154,7 @@ def test_an_axis_the_default_baseline_cannot_decide_is_decided_from_two_cycles(
 def test_a_fault_inside_the_longer_baseline_leaves_its_axis_undecided(tmp_path_factory):
     # a 180-s mix (40-s cycle) whose y viscous friction drops 28 % at 31.8 s, inside the
     # longer baseline of two cycles (80 s): the seed-0 set's tuning recording 44 made alone
-    path, truth = _made_alone(tmp_path_factory, 0, 12, 44)
+    path, truth = made_alone(tmp_path_factory, 0, 12, 44)
     assert (truth["axis"], truth["parameter"]) == ("y", "viscous")
     report = analyze([path], machine_config=machine_config_from_mapping(GEOMETRY),
                      workers=1)

@@ -26,7 +26,9 @@ import numpy as np
 import pytest
 
 from api.analysis import RESOLUTION_FACTOR, analyze
+from api.machine_config import machine_config_from_mapping
 from plant.recording import Samples, write_recording
+from tests._testset_cases import GEOMETRY, made_alone
 
 ONSET = 31.0  # [s]
 EARLY = 12.0  # [s], inside the baseline
@@ -141,6 +143,47 @@ def test_fault_inside_the_baseline_is_said_not_hidden(recordings) -> None:
     assert "not steady" in x["reason"] and x["baseline_needed"] > 0
     assert r.status["y"] == "not_enough_baseline"  # as on the healthy twin: unresolved
     assert "coulomb" in r.health["y"]["unresolved"]
+
+
+@pytest.mark.slow
+def test_a_break_inside_the_default_baseline_is_found_from_the_stretch_before_it(
+        tmp_path_factory) -> None:
+    # 90 s of point-to-point moves under PD + feed-forward at 500 Hz, x's periodic
+    # amplitude up 105 % at 25.6 s, inside the default baseline (the first third, to
+    # 31 s): the seed-5 set's recording 34 made alone
+    path, truth = made_alone(tmp_path_factory, 5, 6, 34)
+    assert (truth["kind"], truth["axis"], truth["parameter"]) == ("break", "x", "periodic")
+    report = analyze([path], machine_config=machine_config_from_mapping(GEOMETRY),
+                     workers=1)
+    assert report.chosen["baseline"]["t_end"] > truth["onset"]
+    step = report.chosen["before_step"]["x"]
+    assert step["taken"] and abs(step["t_step"] - truth["onset"]) < 2.0  # measured 25.0 s
+    assert step["duration"] < step["t_step"]  # measured 23.7 s, a 2-s window
+    x = report.health["x"]
+    assert (x["status"], x["decided_by"]) == ("break", "before_step")
+    assert x["baseline_change"]["periodic"]["change"] > 0.5  # measured +1.17 N
+    [alarm] = report.alarms
+    assert (alarm["axis"], alarm["parameter"], alarm["kind"]) == ("x", "periodic", "break")
+    assert abs(alarm["onset"] - truth["onset"]) < 3.0  # measured 24.5 s
+    assert report.health["y"]["status"] == "healthy"
+
+
+@pytest.mark.slow
+def test_a_step_the_stretch_before_it_does_not_confirm_leaves_the_axis_undecided(
+        tmp_path_factory) -> None:
+    # 60 s of point-to-point moves under PID + feed-forward, 500 Hz, no q_ref; y's
+    # viscous friction up 48 % at 21.8 s, 20 s before the default baseline's end: the
+    # 19.5 s before the step do not resolve it (the seed-5 set's recording 79)
+    path, truth = made_alone(tmp_path_factory, 5, 6, 79)
+    assert (truth["axis"], truth["parameter"]) == ("y", "viscous")
+    report = analyze([path], machine_config=machine_config_from_mapping(GEOMETRY),
+                     workers=1)
+    step = report.chosen["before_step"]["y"]
+    assert not step["taken"] and "not the step found" in step["reason"]
+    y = report.health["y"]
+    assert y["status"] == "not_enough_baseline" and y.get("decided_by") is None
+    assert y["baseline_change"]["viscous"]["change"] > 2.0  # measured +5.4 N s/m
+    assert report.alarms == ()
 
 
 @pytest.mark.slow
