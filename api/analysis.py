@@ -378,10 +378,18 @@ def analyze(
                 "t_end": float(l_table.t_end[l_base.n_rows - 1]),
                 "reason": l_base.reason}
     # axes whose default baseline holds a step that stayed: the baseline ends before it
+    # (an alarm of a parameter that stepped there too: the change began inside the
+    # baseline, and the alarm, after it, dates it late)
+    first_alarm = {}
+    for a in sorted(alarms, key=lambda a: float(a.get("onset") or math.inf)):
+        first_alarm.setdefault(a.get("axis"), a.get("parameter"))
     stepped = {a: h["baseline_change"] for a, h in health.items()
-               if h.get("status") == "not_enough_baseline" and h.get("baseline_change")
-               and all("at" in v for v in h["baseline_change"].values())}
-    if stepped and auto and cycle_info is None and result is not None:
+               if h.get("baseline_change")
+               and all("at" in v for v in h["baseline_change"].values())
+               and (h.get("status") == "not_enough_baseline"
+                    or (h.get("status") in FAULT_STATUSES
+                        and first_alarm.get(a) in h["baseline_change"]))}
+    if stepped and auto and result is not None:
         health, alarms, trends, series = _before_the_step(
             stepped, health, alarms, trends, base_info, table, choice, config, channels,
             lambda d: analyze(paths, machine_config=replace(config, baseline_duration=d),

@@ -169,6 +169,28 @@ def test_a_break_inside_the_default_baseline_is_found_from_the_stretch_before_it
 
 
 @pytest.mark.slow
+def test_an_alarm_after_a_step_inside_the_baseline_is_dated_from_before_the_step(
+        tmp_path_factory) -> None:
+    # 90 s of point-to-point moves under PD + feed-forward, x's periodic amplitude up
+    # 53 % at 31.6 s, inside the default baseline (to 36.9 s): in the set, the alarm
+    # raised after the baseline dated the break at 34.65 s, 3.1 s late, and the stretch
+    # before the step at 31.0 s (the seed-5 set's recording 106)
+    path, truth = made_alone(tmp_path_factory, 5, 6, 106)
+    report = analyze([path], machine_config=machine_config_from_mapping(GEOMETRY),
+                     workers=1)
+    assert report.chosen["baseline"]["t_end"] > truth["onset"] + 3.0
+    x = report.health["x"]
+    assert x["decided_by"] == "before_step"
+    [alarm] = report.alarms
+    assert (alarm["axis"], alarm["parameter"]) == ("x", "periodic")
+    # made alone (its own noise) the 28 estimates before the step do not tell break
+    # from wear: "change", never "wear" (measured: change, onset 31.50 s)
+    assert alarm["kind"] in ("break", "change") and x["status"] == alarm["kind"]
+    assert abs(alarm["onset"] - truth["onset"]) < 3.0
+    assert alarm["onset"] <= report.chosen["before_step"]["x"]["t_step"]
+
+
+@pytest.mark.slow
 def test_a_step_the_stretch_before_it_does_not_confirm_leaves_the_axis_undecided(
         tmp_path_factory) -> None:
     # 60 s of point-to-point moves under PID + feed-forward, 500 Hz, no q_ref; y's
