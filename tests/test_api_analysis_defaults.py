@@ -141,6 +141,8 @@ def test_fault_inside_the_baseline_is_said_not_hidden(recordings) -> None:
     assert change["change"] > 2.0 and change["z"] > 5.0  # measured +4.0 N, z = 55
     assert abs(change["at"] - EARLY) < 3.0  # measured 14.1 s (the split's median)
     assert "not steady" in x["reason"] and x["baseline_needed"] > 0
+    # the 13.7 s before the step (dated 2 s late: they hold its start) do not decide
+    assert not r.chosen["before_step"]["x"]["taken"]
     assert r.status["y"] == "not_enough_baseline"  # as on the healthy twin: unresolved
     assert "coulomb" in r.health["y"]["unresolved"]
 
