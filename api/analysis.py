@@ -493,7 +493,8 @@ def _before_the_step(stepped: Mapping[str, Mapping], health: dict, alarms: list,
     estimate at the new level, with the window chosen for that stretch. The axis takes
     that answer only where two tests agree: the shorter baseline calibrates, and its
     first alarm on the axis is of a parameter that stepped, in the step's direction;
-    else it stays ``not_enough_baseline``, with the reason. A shorter baseline than
+    else the axis keeps its answer (``not_enough_baseline``, or the alarm that dated
+    the step after the baseline) and the entry says why. A shorter baseline than
     SHORT_BASELINE needs BASELINE_STEP_FACTOR smallest changes for an alarm
     (:func:`_withhold_small_alarms`). ``base_info["before_step"]`` records what was
     tried per axis; the last item is {axis: (table, monitor result, ())} of the axes
