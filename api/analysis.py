@@ -142,6 +142,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from types import MappingProxyType
+from typing import NamedTuple
 
 import numpy as np
 
@@ -354,7 +355,8 @@ def analyze(
                  and not h.get("baseline_change")]
     axis_series: dict[str, tuple] = {}
     if cycle_info is not None and result is not None:
-        axis_series = {a: (judged[9], result, tuple(cycle_info.get("parameters") or ()))
+        axis_series = {a: (judged.compared, result,
+                           tuple(cycle_info.get("parameters") or ()))
                        for a in health}
     if undecided and auto and config.window is None:
         longer = _cycle_reference(runs[0], table, choice, config, channels, base_choice,
@@ -365,9 +367,9 @@ def analyze(
             l_judged = _judge(l_runs, l_table, l_compared, l_choice, l_base, l_info, config,
                               channels, l_offsets, sources[0].kind)
             health, alarms = _decide_undecided(health, alarms, undecided, l_judged, l_info)
-            trends = {a: (l_judged[5].get(a, t) if health[a].get("decided_by") else t)
+            trends = {a: (l_judged.trends.get(a, t) if health[a].get("decided_by") else t)
                       for a, t in trends.items()}
-            axis_series.update({a: (l_judged[9], l_judged[7],
+            axis_series.update({a: (l_judged.compared, l_judged.result,
                                     tuple(l_info.get("parameters") or ()))
                                 for a in undecided
                                 if health[a].get("decided_by") == "longer_baseline"})
@@ -380,9 +382,7 @@ def analyze(
     # axes whose default baseline holds a step that stayed: the baseline ends before it
     # (an alarm of a parameter that stepped there too: the change began inside the
     # baseline, and the alarm, after it, dates it late)
-    first_alarm = {}
-    for a in sorted(alarms, key=lambda a: float(a.get("onset") or math.inf)):
-        first_alarm.setdefault(a.get("axis"), a.get("parameter"))
+    first_alarm = {a: x.get("parameter") for a, x in _first_alarms(alarms).items()}
     stepped = {a: h["baseline_change"] for a, h in health.items()
                if h.get("baseline_change")
                and all("at" in v for v in h["baseline_change"].values())
@@ -424,14 +424,37 @@ def analyze(
     return report
 
 
+class Judgement(NamedTuple):
+    """What :func:`_judge` read from one baseline: the table with its baseline marked,
+    the settings used, stale_after, health, alarms, trends, the baseline's info, the
+    monitor's result, the notes and the compared table (the estimates the monitor saw,
+    baseline marked)."""
+
+    table: EstimateTable
+    used: MachineConfig
+    stale_after: float
+    health: dict
+    alarms: list
+    trends: dict
+    base_info: dict
+    result: object
+    notes: list
+    compared: EstimateTable
+
+
+def _first_alarms(alarms: Sequence[Mapping]) -> dict[str, Mapping]:
+    """{axis: its alarm with the earliest onset}."""
+    first: dict[str, Mapping] = {}
+    for a in sorted(alarms, key=lambda a: float(a.get("onset") or math.inf)):
+        first.setdefault(str(a.get("axis")), a)
+    return first
+
+
 def _judge(runs: Sequence[RunEstimates], table: EstimateTable, compared_table: EstimateTable,
            choice: WindowChoice, base_choice: BaselineChoice, cycle_info: Mapping | None,
            config: MachineConfig, channels: Sequence[Channel], offsets: FloatArray,
-           source_kind: str) -> tuple:
-    """Monitor the (compared) estimates from the chosen baseline and read the health:
-    the table with its baseline marked, the settings used, stale_after, health, alarms,
-    trends, the baseline's info, the monitor's result, the notes and the compared table
-    (the estimates the monitor saw, baseline marked)."""
+           source_kind: str) -> Judgement:
+    """Monitor the (compared) estimates from the chosen baseline and read the health."""
     baseline_n = base_choice.n_rows
     table = replace(table, baseline=np.arange(table.n_rows) < baseline_n)
     stale_after = stale_after_from(table, channels, baseline_n, choice.window, config)
@@ -448,17 +471,18 @@ def _judge(runs: Sequence[RunEstimates], table: EstimateTable, compared_table: E
         base_info["cycle"] = cycle_info
         health = _reference_cycle_health(health, cycle_info, channels)
     health, alarms = _gate_on_model(health, alarms, choice.baseline_fits, source_kind, used)
-    return (table, used, stale_after, health, alarms, trends, base_info, result, notes,
-            compared_table)
+    return Judgement(table, used, stale_after, health, alarms, trends, base_info, result,
+                     notes, compared_table)
 
 
-def _decide_undecided(health: dict, alarms: list, undecided: Sequence[str], longer: tuple,
+def _decide_undecided(health: dict, alarms: list, undecided: Sequence[str],
+                      longer: Judgement,
                       info: Mapping) -> tuple[dict, list]:
     """Axes the default baseline left ``not_enough_baseline`` (`undecided`: none with a
     change inside it) take the answer of the longer, phase-by-phase baseline where it
     decides (healthy or an alarm), with its alarms; the others keep theirs. An axis with
     an alarm from the default baseline is not undecided and is never re-judged."""
-    l_health, l_alarms = longer[3], longer[4]
+    l_health, l_alarms = longer.health, longer.alarms
     health = dict(health)
     taken = set()
     for axis in undecided:
@@ -522,15 +546,14 @@ def _before_the_step(stepped: Mapping[str, Mapping], health: dict, alarms: list,
             s_health, s_alarms = _withhold_small_alarms(s_health, s_alarms, channels,
                                                         config, duration)
         h = s_health.get(axis) or {}
-        first = sorted((a for a in s_alarms if a.get("axis") == axis),
-                       key=lambda a: float(a.get("onset") or math.inf))
-        agree = bool(first) and first[0].get("parameter") in hits and (
-            float(first[0].get("magnitude") or 0.0) * float(
-                hits[first[0]["parameter"]]["change"]) > 0)
+        first = _first_alarms(s_alarms).get(axis)
+        agree = first is not None and first.get("parameter") in hits and (
+            float(first.get("magnitude") or 0.0) * float(
+                hits[first["parameter"]]["change"]) > 0)
         if h.get("status") not in FAULT_STATUSES or not agree:
             entry["reason"] = ("the baseline before the step " + (
-                f"gives {h.get('status')}" if not first else
-                f"alarms on {first[0].get('parameter')} {first[0].get('direction')}")
+                f"gives {h.get('status')}" if first is None else
+                f"alarms on {first.get('parameter')} {first.get('direction')}")
                 + ", not the step found inside the default baseline")
             continue
         h = dict(h)
