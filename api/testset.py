@@ -33,7 +33,7 @@ Faults (:class:`RecordingFault`)
     drawn uniformly in [20 s, 20 s + 0.6 (duration - 20 s)] (so the first 20 s are
     healthy and some recorded time follows). A break multiplies the parameter by
     1 + size at the onset; wear raises it linearly from the onset so that it has grown
-    by size x value at the end of the recording. Sizes: break +30 to +100 % (one in
+    by size x value at the end of the recording (and holds that after it). Sizes: break +30 to +100 % (one in
     five a drop of 25 to 50 %), wear +30 to +100 % by the end; the periodic amplitude
     +50 to +150 % (it is small: 0.5 to 1.3 N). A share of the recordings (30 % by
     default) is healthy.
@@ -256,8 +256,12 @@ class RecordingCase:
             return tuple(AbruptFault(axis=f.axis, parameter=n, t_start=f.onset,
                                      factor=1.0 + f.size) for n in names)
         span = self.duration - f.onset
+        # the wear stops at the recording's end: a batch simulates past a short case's
+        # end (to its longest case), and unbounded wear there (+2500 % of Coulomb by
+        # 144 s for a 30-s case) made the stiff friction diverge in data never recorded
         return tuple(GradualWear(axis=f.axis, parameter=n, t_start=f.onset,
-                                 rate=f.size * getattr(axis, f"{n}_pos") / span) for n in names)
+                                 rate=f.size * getattr(axis, f"{n}_pos") / span,
+                                 t_end=self.duration) for n in names)
 
     def truth(self) -> dict[str, object]:
         """What the recording holds, for scoring (plain, JSON-ready)."""

@@ -95,6 +95,10 @@ def test_faults_and_truth() -> None:
     t = wear.truth()
     amp = math.hypot(a.periodic_sin_pos, a.periodic_cos_pos)
     assert t["value_before"] == pytest.approx(amp) and t["rate"] == pytest.approx(amp / 20.0)
+    # the wear holds its end value past the recording's end (a batch runs to its longest
+    # case): unbounded, a 30-s case's +88 % Coulomb wear diverged the batch at 144 s
+    end = sin.delta_at(np.array([wear.duration, wear.duration + 135.0]))
+    assert end.tolist() == pytest.approx([a.periodic_sin_pos, a.periodic_sin_pos])
     assert quick_recording_set()[0].truth()["kind"] == "none"
     assert quick_recording_set()[0].faults() == ()
 
