@@ -33,8 +33,9 @@ Faults (:class:`RecordingFault`)
     drawn uniformly in [20 s, 20 s + 0.6 (duration - 20 s)] (so the first 20 s are
     healthy and some recorded time follows). A break multiplies the parameter by
     1 + size at the onset; wear raises it linearly from the onset so that it has grown
-    by size x value at the end of the recording (and holds that after it). Sizes: break +30 to +100 % (one in
-    five a drop of 25 to 50 %), wear +30 to +100 % by the end; the periodic amplitude
+    by size x value at the end of the recording (and holds that after it). Sizes: break
+    +30 to +100 % (one in five a drop of 25 to 50 %), wear +30 to +100 % by the end; the
+    periodic amplitude
     +50 to +150 % (it is small: 0.5 to 1.3 N). A share of the recordings (30 % by
     default) is healthy.
 
