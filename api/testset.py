@@ -35,9 +35,8 @@ Faults (:class:`RecordingFault`)
     1 + size at the onset; wear raises it linearly from the onset so that it has grown
     by size x value at the end of the recording (and holds that after it). Sizes: break
     +30 to +100 % (one in five a drop of 25 to 50 %), wear +30 to +100 % by the end; the
-    periodic amplitude
-    +50 to +150 % (it is small: 0.5 to 1.3 N). A share of the recordings (30 % by
-    default) is healthy.
+    periodic amplitude +50 to +150 % (it is small: 0.5 to 1.3 N). A share of the
+    recordings (30 % by default) is healthy.
 
 Parts: every set has a ``tuning`` part and a ``held_out`` part drawn from independent
 seed streams (:func:`recording_set`); report the held-out part separately and do not
