@@ -143,6 +143,27 @@ def _alarm_lines(a: Mapping[str, object], unit: str) -> list[str]:
     return lines
 
 
+def _own_baselines(health: Mapping[str, Mapping], chosen: Mapping[str, object]) -> list[str]:
+    """Lines for the axes judged from another baseline than the one above (the default
+    baseline could not decide them: ``decided_by`` in their health)."""
+    lines = []
+    before = chosen.get("before_step") or {}
+    longer = chosen.get("longer_baseline") or {}
+    for axis, h in health.items():
+        by = h.get("decided_by")
+        if by == "before_step" and axis in before:
+            b = before[axis]
+            lines.append(f"  axis {axis} is judged from its own baseline: the "
+                         f"{b['duration']:.3g} s before the step at t = {_time(b['t_step'])} "
+                         f"({b.get('n_estimates')} estimates, windows of "
+                         f"{b.get('window'):.3g} s)")
+        elif by == "longer_baseline" and longer:
+            lines.append(f"  axis {axis} is judged from a longer baseline compared phase by "
+                         f"phase: {longer['n_estimates']} estimates, until "
+                         f"t = {_time(longer['t_end'])}")
+    return lines
+
+
 def summary_text(report: object) -> str:
     """The readable terminal summary of an :class:`~api.analysis_report.AnalysisReport`."""
     doc = report.to_json_dict()
@@ -168,6 +189,7 @@ def summary_text(report: object) -> str:
     if base.get("uncalibrated"):
         for key, why in base["uncalibrated"].items():
             lines.append(f"  not calibrated: {key}: {why}")
+    lines += _own_baselines(doc["health"], chosen)
     lines.append("")
     trends = doc["trends"]
     for axis, health in doc["health"].items():

@@ -26,6 +26,7 @@ import numpy as np
 import pytest
 
 from api.analysis import RESOLUTION_FACTOR, analyze
+from api.cli_analyze import summary_text
 from api.machine_config import machine_config_from_mapping
 from plant.recording import Samples, write_recording
 from tests._testset_cases import GEOMETRY, made_alone
@@ -168,6 +169,10 @@ def test_a_break_inside_the_default_baseline_is_found_from_the_stretch_before_it
     assert (alarm["axis"], alarm["parameter"], alarm["kind"]) == ("x", "periodic", "break")
     assert abs(alarm["onset"] - truth["onset"]) < 3.0  # measured 24.5 s
     assert report.health["y"]["status"] == "healthy"
+    # the text report says which baseline judged x (not only the default one)
+    text = summary_text(report)
+    assert f"axis x is judged from its own baseline: the {step['duration']:.3g} s before" in text
+    assert "axis y is judged" not in text
 
 
 @pytest.mark.slow
