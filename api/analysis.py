@@ -689,7 +689,37 @@ def _estimate_table(runs: Sequence[RunEstimates], offsets: FloatArray) -> Estima
         excitation=np.concatenate(parts["exc"]), relative_error=np.concatenate(parts["rel"]),
         baseline=np.zeros(run.size, dtype=bool), sources=tuple(r.source.path for r in runs),
         speed=np.concatenate(parts["speed"]),
+        speed_spread=np.concatenate([speed_spread(r) for r in runs]),
     )
+
+
+def speed_spread(run: RunEstimates) -> FloatArray:
+    """How much the speed varies within each of a run's estimates, shape (n_windows,)
+    (one NaN for a run without windows): the coefficient of variation (std over mean)
+    of the run's speed profile bins (``speed_profile``, 0.1-s RMS speeds) the window
+    covers [1]; NaN without a profile or where the window covers no motion.
+
+    It tells motions apart that the RMS speed does not: on the test set's 40-s mix a
+    window of the circle gives 0.01-0.05, of the multi-sine 0.35-0.45, of the
+    point-to-point moves with dwell 0.6-2.3, at overlapping RMS speeds
+    (:func:`outside_operating_range`)."""
+    n = run.n_windows
+    prof, bin_s = run.speed_profile, run.profile_period
+    if n == 0:
+        return np.full(1, np.nan)
+    if prof is None or not bin_s or prof.size == 0:
+        return np.full(n, np.nan)
+    lo = np.clip(np.floor((run.window_t_start - run.t_first) / bin_s + 1e-9).astype(np.int64),
+                 0, prof.size - 1)
+    hi = np.clip(np.ceil((run.window_t_end - run.t_first) / bin_s - 1e-9).astype(np.int64),
+                 lo + 1, prof.size)
+    c1 = np.concatenate(([0.0], np.cumsum(prof)))
+    c2 = np.concatenate(([0.0], np.cumsum(prof * prof)))
+    m = (hi - lo).astype(float)
+    mean = (c1[hi] - c1[lo]) / m
+    var = np.maximum((c2[hi] - c2[lo]) / m - mean * mean, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(mean > 0.0, np.sqrt(var) / mean, np.nan)
 
 
 # -- settings that follow from the data ---------------------------------------------------
@@ -1757,6 +1787,11 @@ RANGE_TOLERANCE = 1.1
 #: every later window below that left a 45-s mix's wear with three compared
 #: estimates between 10 s and 41 s, dated 17.7 s early (a fresh set of recordings).
 WEAK_EXCITATION = 0.5
+#: A later window's speed spread (coefficient of variation of its 0.1-s speeds) is in
+#: the baseline's operating range within this, plus this share of the baseline's range,
+#: of it: a circle's windows give 0.01-0.05 (so a circle baseline admits up to 0.15), a
+#: multi-sine's 0.35-0.45, moves with dwell 0.6-2.3 (test set's 40-s mix, 500 Hz).
+SPREAD_MARGIN = 0.1
 
 
 def outside_operating_range(table: EstimateTable, axes: Sequence[str], baseline_n: int,
@@ -1771,6 +1806,14 @@ def outside_operating_range(table: EstimateTable, axes: Sequence[str], baseline_
       (a friction term it leaves out, such as the sqrt term of the default model), the
       coefficients it fits depend on the speed: compared at a speed the healthy
       baseline never saw, they would move without any fault.
+    - **Speed spread** (``table.speed_spread``, :func:`speed_spread`): an estimate
+      whose speed varies within its window unlike any baseline window's (outside the
+      baseline's range widened by SPREAD_MARGIN plus that share of the range), all its
+      parameters. The model's error depends on how the motion is made up, not only
+      on its RMS speed: on a 30-s mix whose 10-s baseline held only the circle, the
+      point-to-point moves and multi-sine after it (at the circle's RMS speeds) moved
+      the periodic estimate of a healthy stretch, and a break at 20 s was read as
+      wear from 15.5 s, where the circle ended.
     - **Excitation** (`excitation` (n_rows, n_params), zero where not excited): a
       parameter weakly excited (at least `threshold`, below WEAK_EXCITATION) and less
       than the least its baseline's excited estimates were (over RANGE_TOLERANCE).
@@ -1797,6 +1840,17 @@ def outside_operating_range(table: EstimateTable, axes: Sequence[str], baseline_
         out_info = {"speed_low": lo, "speed_high": hi,
                     "outside_share": float(np.mean(out)) if out.size else 0.0,
                     "t_outside": [float(x) for x in table.t_history[baseline_n:][out][:1]]}
+    spread = getattr(table, "speed_spread", None)
+    base = spread[:baseline_n] if spread is not None else np.zeros(0)
+    base = base[np.isfinite(base)]
+    if base.size:
+        margin = SPREAD_MARGIN + SPREAD_MARGIN * float(base.max() - base.min())
+        lo, hi = float(base.min()) - margin, float(base.max()) + margin
+        later = spread[baseline_n:]
+        out = np.isfinite(later) & ~((later >= lo) & (later <= hi))
+        mask[baseline_n:, :] |= out[:, None]
+        out_info["speed_spread_low"], out_info["speed_spread_high"] = lo, hi
+        out_info["spread_outside_share"] = float(np.mean(out)) if out.size else 0.0
     if excitation is not None:
         e = np.nan_to_num(np.asarray(excitation, dtype=np.float64), nan=0.0)
         eb = np.where(e[:baseline_n] >= threshold, e[:baseline_n], np.inf)

@@ -34,7 +34,10 @@ class EstimateTable:
 
     Arrays have shape (n_rows,) or (n_rows, n_params); times in the recording's own
     time base [s] except ``t_history``; ``speed`` (n_rows,) is the RMS speed of each
-    estimate's stretch [m/s or rad/s] (its operating point), None if unknown.
+    estimate's stretch [m/s or rad/s] (its operating point), None if unknown;
+    ``speed_spread`` (n_rows,) how much the speed varies within it (the coefficient of
+    variation of its 0.1-s RMS speeds [1]: near 0 on a circle, about 0.4 on a
+    multi-sine, 1 and more on moves with dwell), None or NaN if unknown.
     """
 
     labels: tuple[str, ...]
@@ -52,10 +55,11 @@ class EstimateTable:
     baseline: np.ndarray
     sources: tuple[str, ...]
     speed: FloatArray | None = None
+    speed_spread: FloatArray | None = None
 
     def __post_init__(self) -> None:
         for name in ("run", "t", "t_start", "t_end", "t_history", "theta", "std",
-                     "excitation", "relative_error", "baseline", "speed"):
+                     "excitation", "relative_error", "baseline", "speed", "speed_spread"):
             arr = getattr(self, name)
             if arr is not None:
                 arr.setflags(write=False)

@@ -11,10 +11,11 @@ from plant.recording import write_recording
 GEOMETRY = {"model": {"spatial_frequency": 2.0 * math.pi / 0.12}}
 
 
-def made_alone(tmp_path_factory, seed: int, per_group: int, index: int):
-    """Recording `index` of ``recording_set(seed, per_group=per_group)``, simulated alone
-    and written to a parquet file: (path, truth)."""
-    case = next(c for c in recording_set(seed=seed, per_group=per_group) if c.index == index)
+def made_alone(tmp_path_factory, seed: int, per_group: int, index: int, **kwargs):
+    """Recording `index` of ``recording_set(seed, per_group=per_group, **kwargs)``,
+    simulated alone and written to a parquet file: (path, truth)."""
+    case = next(c for c in recording_set(seed=seed, per_group=per_group, **kwargs)
+                if c.index == index)
     samples, truth = generate_recording(case)
     path = tmp_path_factory.mktemp(f"set{seed}_{index}") / "recording.parquet"
     write_recording(samples, path)

@@ -324,6 +324,52 @@ def test_operating_range_sets_aside_estimates_excited_less_than_the_baseline_saw
     assert info["outside_share"] == pytest.approx(0.2)
 
 
+def test_a_window_whose_speed_varies_unlike_the_baselines_is_set_aside() -> None:
+    """speed_spread: the coefficient of variation of the 0.1-s RMS speeds a window covers;
+    a later window outside the baseline's spread range, widened by SPREAD_MARGIN (1 + the
+    range), is not compared, all its parameters, whatever its RMS speed."""
+    from types import SimpleNamespace
+
+    from api.analysis import SPREAD_MARGIN, outside_operating_range, speed_spread
+
+    # a profile of 0.1-s bins: steady 0.3 m/s for 2 s, then moves with dwell (0 / 0.6)
+    prof = np.concatenate([np.full(20, 0.3), np.tile([0.0, 0.6], 10)])
+    run = SimpleNamespace(n_windows=4, speed_profile=prof, profile_period=0.1, t_first=5.0,
+                          window_t_start=5.0 + np.array([0.0, 1.0, 2.0, 3.0]),
+                          window_t_end=5.0 + np.array([1.0, 2.0, 3.0, 4.0]))
+    assert speed_spread(run) == pytest.approx([0.0, 0.0, 1.0, 1.0], abs=1e-6)  # std / mean
+    assert np.isnan(speed_spread(SimpleNamespace(n_windows=0, speed_profile=None,
+                                                 profile_period=None))).all()
+    assert SPREAD_MARGIN == 0.1
+    # baseline spreads 0.02..0.05 (a circle) admit up to 0.05 + 0.1 (1 + 0.03) = 0.153
+    spread = np.array([0.02, 0.05, 0.03, 0.04, 0.15, 0.16, 0.40, np.nan])
+    table = SimpleNamespace(speed=np.full(8, 0.3), speed_spread=spread, theta=np.zeros((8, 2)),
+                            n_rows=8, t_history=np.arange(8.0), labels=("coulomb_x", "viscous_x"))
+    mask, info = outside_operating_range(table, ("x",), 3, None, 0.05)
+    assert mask[:, 0].tolist() == [False] * 3 + [False, False, True, True, False]
+    assert (mask[:, 1] == mask[:, 0]).all()
+    assert info["speed_spread_high"] == pytest.approx(0.05 + 0.1 * 1.03)
+    assert info["spread_outside_share"] == pytest.approx(0.4)
+
+
+@pytest.mark.slow
+def test_a_short_mix_is_not_judged_on_motion_its_baseline_never_held(tmp_path_factory) -> None:
+    # 30 s of the 40-s mix under PD + feed-forward, 500 Hz, y's periodic amplitude up
+    # 140 % at 20.2 s; the 10-s baseline holds only the circle. The point-to-point moves
+    # and the multi-sine after 15 s were compared with it at the circle's RMS speeds,
+    # and read as wear of the periodic amplitude from 15.5 s (the segment change), a
+    # wrong alarm. Their speed varies unlike the circle's (spread 0.35-2.3 against
+    # 0.01-0.05): not compared, and the axis says so (the mix-only set of seed 11, #59)
+    path, truth = made_alone(tmp_path_factory, 11, 12, 59, trajectories=("mixed",))
+    assert (truth["kind"], truth["axis"], truth["parameter"]) == ("break", "y", "periodic")
+    report = analyze([path], machine_config=machine_config_from_mapping(GEOMETRY),
+                     workers=1)
+    assert report.alarms == ()
+    y = report.health["y"]
+    assert y["status"] == "not_excited" and "outside the operating range" in y["reason"]
+    assert report.baseline["operating_range"]["spread_outside_share"] > 0.6  # measured 0.78
+
+
 @pytest.mark.slow
 def test_long_varying_circle_healthy_has_no_alarm(tmp_path) -> None:
     """Healthy 120-s varying-speed circle, PID, seed 17 (h1's bench case): at the low-speed
