@@ -24,10 +24,13 @@ widened by :data:`RANGE_MARGIN` of it) is not compared at all: the monitor treat
 as not excited. Of the descriptors that vary in the baseline (std at least
 :data:`MIN_SPREAD`), the subset that predicts best out of sample is used (least
 leave-one-out error; a larger subset only where it cuts that error by a tenth,
-:data:`EARN`), once the baseline holds :data:`SAMPLES_PER_COEFFICIENT` samples per
-coefficient of the full model. A correction is kept only where it pays for itself
-(:func:`fit_motion_correction`): the long-run std of the corrected series, inflated
-for the fitted coefficients, must fall below :data:`GAIN` times the uncorrected one,
+:data:`EARN`), of at most as many descriptors as give the baseline
+:data:`SAMPLES_PER_COEFFICIENT` samples per fitted coefficient (with fewer samples than
+the model of every usable descriptor needs, the subset fitted on either half of the
+baseline in time must also predict the other half, by :data:`GAIN` against its mean).
+A correction is kept only where it pays for itself (:func:`fit_motion_correction`):
+the long-run std of the corrected series, inflated for the fitted coefficients, must
+fall below :data:`GAIN` times the uncorrected one,
 and so must its leave-one-out (PRESS) prediction error against the leave-one-out
 mean's: weakly excited windows have a high leverage, and a fit that follows them
 does not predict the next window of the same motion.
@@ -169,6 +172,26 @@ class MotionCorrection:
                    long_run_std_ratio=float(d["long_run_std_ratio"]))
 
 
+def _holds_across_halves(x: FloatArray, dc: FloatArray, sw: FloatArray) -> bool:
+    """Whether a correction fitted on one half of the baseline (in time) predicts the
+    other half better than that half's mean does, both ways, by GAIN: with fewer
+    samples than the full model needs, the subset was chosen among few, and it must
+    hold on motion of the baseline it was not fitted to."""
+    n = x.size
+    halves = (np.arange(n) < n // 2, np.arange(n) >= n // 2)
+    err_c = err_m = 0.0
+    for fit_on, test in (halves, halves[::-1]):
+        a = np.column_stack([np.ones(int(fit_on.sum())), dc[fit_on]]) * sw[fit_on, None]
+        coef, _, rank, _ = np.linalg.lstsq(a, x[fit_on] * sw[fit_on], rcond=None)
+        if rank < a.shape[1]:
+            return False
+        mean = float(np.sum(x[fit_on] * sw[fit_on] ** 2) / np.sum(sw[fit_on] ** 2))
+        pred = coef[0] + dc[test] @ coef[1:]
+        err_c += float(np.sum(((x[test] - pred) * sw[test]) ** 2))
+        err_m += float(np.sum(((x[test] - mean) * sw[test]) ** 2))
+    return err_m > 0 and math.sqrt(err_c / err_m) < GAIN
+
+
 def fit_motion_correction(
     segments: Sequence[FloatArray],
     descriptors: Sequence[FloatArray],
@@ -220,7 +243,9 @@ def fit_motion_correction(
     center = np.sum(d / w[:, None], axis=0) / np.sum(1.0 / w)
     spread = np.sqrt(np.sum((d - center) ** 2 / w[:, None], axis=0) / np.sum(1.0 / w))
     usable = [j for j in range(k) if spread[j] >= MIN_SPREAD]
-    if not usable or n < SAMPLES_PER_COEFFICIENT * (len(usable) + 1):
+    few = n < SAMPLES_PER_COEFFICIENT * (len(usable) + 1)
+    max_size = min(len(usable), n // SAMPLES_PER_COEFFICIENT - 1)
+    if max_size < 1:
         return None, None
     sw = 1.0 / np.sqrt(w)
     # leave-one-out deviations from the mean, x_i - mean_(-i), in the weighted metric
@@ -233,7 +258,7 @@ def fit_motion_correction(
     # leave-one-out residuals e_i / (1 - h_ii); weakly excited windows have a high
     # leverage)
     best: tuple[float, list[int], FloatArray] | None = None
-    for size in range(1, len(usable) + 1):
+    for size in range(1, max_size + 1):
         # a larger subset is taken only where its best cuts PRESS by EARN
         floor = math.inf if best is None else EARN * best[0]
         size_best: tuple[float, list[int], FloatArray] | None = None
@@ -253,6 +278,9 @@ def fit_motion_correction(
     if best is None or not math.sqrt(best[0] / loo_mean) < GAIN:
         return None, None
     _, keep, coef = best
+    if few and not _holds_across_halves(
+            x, d[:, keep] - center[keep], sw):
+        return None, None
     k = len(keep)
     dk = d[:, keep]
     corr = MotionCorrection(sources=tuple(sources[j] for j in keep),

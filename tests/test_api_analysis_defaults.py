@@ -144,8 +144,14 @@ def test_fault_inside_the_baseline_is_said_not_hidden(recordings) -> None:
     assert "not steady" in x["reason"] and x["baseline_needed"] > 0
     # the 13.7 s before the step (dated 2 s late: they hold its start) do not decide
     assert not r.chosen["before_step"]["x"]["taken"]
-    assert r.status["y"] == "not_enough_baseline"  # as on the healthy twin: unresolved
-    assert "coulomb" in r.health["y"]["unresolved"]
+    # y is healthy and says not_enough_baseline, as on its healthy twin. Its Coulomb
+    # estimate follows the speed's swing; with the correction for motion (monitor.motion,
+    # viscous-y excitation as descriptor, fitted on 30 estimates) it moved by +0.67 N,
+    # 1.7 smallest changes (measured), below the 2 an alarm needs on a baseline under
+    # 20 s; without it the baseline resolves only changes of 9 N (unresolved)
+    y = r.health["y"]
+    assert y["status"] == "not_enough_baseline"
+    assert "coulomb" in (y.get("unresolved") or {}) or "little of the motion" in y["reason"]
 
 
 @pytest.mark.slow
@@ -350,6 +356,31 @@ def test_a_window_whose_speed_varies_unlike_the_baselines_is_set_aside() -> None
     assert (mask[:, 1] == mask[:, 0]).all()
     assert info["speed_spread_high"] == pytest.approx(0.05 + 0.1 * 1.03)
     assert info["spread_outside_share"] == pytest.approx(0.4)
+
+
+@pytest.mark.slow
+def test_a_baseline_of_one_speed_swing_learns_how_the_estimate_follows_the_motion(
+        tmp_path_factory) -> None:
+    # 90 s of the varying circle under PD + feed-forward, x's viscous friction up 66 % at
+    # 21.8 s, just after the 20-s baseline (one speed swing, 28 excited estimates). The
+    # viscous estimate follows the swing; uncorrected, its noise model was persistent,
+    # the CUSUM resolved only 9 smallest changes, and the break was announced 5.4 s
+    # after its onset with twice its size (25.2 N s/m). The baseline is too short for
+    # the correction on all five descriptors (60 estimates), not for one: corrected by
+    # the viscous excitation (monitor.motion), the alarm comes 0.4 s after the onset,
+    # of the right size (the seed-7 set's recording 101)
+    path, truth = made_alone(tmp_path_factory, 7, 6, 101)
+    assert (truth["kind"], truth["axis"], truth["parameter"]) == ("break", "x", "viscous")
+    report = analyze([path], machine_config=machine_config_from_mapping(GEOMETRY),
+                     workers=1)
+    assert "viscous_x" in report.baseline["motion_corrected"]
+    [alarm] = report.alarms
+    assert (alarm["axis"], alarm["parameter"], alarm["kind"]) == ("x", "viscous", "break")
+    assert abs(alarm["onset"] - truth["onset"]) < 1.0            # measured +0.08 s
+    assert alarm["detected_at"] - truth["onset"] < 1.5            # measured 0.43 s
+    size = truth["value_end"] - truth["value_before"]
+    assert alarm["magnitude"] == pytest.approx(size, rel=0.15)    # measured 12.58 N s/m
+    assert report.health["y"]["status"] == "healthy"
 
 
 @pytest.mark.slow

@@ -140,10 +140,35 @@ def test_the_descriptors_that_predict_best_out_of_sample_are_chosen():
     assert motion.sources == ("viscous_x",)
     assert motion.coefficients[0] == pytest.approx(1.5, abs=0.05)
     assert ref.long_run_std == pytest.approx(0.05, abs=0.01)
-    # the full model needs 10 samples per coefficient before any subset is tried: with
-    # 39 samples and 3 usable descriptors, no correction
-    assert fit_motion_correction([x[:39]], [d[:39]], ["a", "b", "c"]) == (None, None)
-    assert fit_motion_correction([x[:40]], [d[:40]], ["a", "b", "c"])[0] is not None
+    # 10 samples per fitted coefficient: a subset of up to n / 10 - 1 descriptors is
+    # tried, so 20 samples fit the one that matters (of 3 usable), 19 fit none
+    assert fit_motion_correction([x[:19]], [d[:19]], ["a", "b", "c"]) == (None, None)
+    few, _ = fit_motion_correction([x[:20]], [d[:20]], ["a", "b", "c"])
+    assert few.sources == ("b",) and few.coefficients[0] == pytest.approx(1.5, abs=0.15)
+    # with 29 samples at most 1 descriptor, with 30 a pair: "b" alone still wins
+    assert fit_motion_correction([x[:30]], [d[:30]], ["a", "b", "c"])[0].sources == ("b",)
+
+
+def test_with_few_samples_a_correction_must_hold_on_the_other_half_of_the_baseline():
+    """Fewer samples than the model of every usable descriptor needs: the subset fitted
+    on either half of the baseline (in time) must predict the other half. A healthy
+    circle's baseline of one speed swing held its fast half at a high viscous
+    excitation and its slow half at a low one; the Coulomb estimate's bias followed the
+    excitation in the fast half only, a line through both halves fitted well, and the
+    correction raised a false alarm 95 s later. Such a line is not taken; one that holds
+    in both halves is."""
+    rng = np.random.default_rng(3)
+    n = 28
+    d = rng.uniform(0.1, 1.0, (n, 3))
+    d[:14, 1] = rng.uniform(0.6, 1.0, 14)    # the fast half
+    d[14:, 1] = rng.uniform(0.05, 0.3, 14)   # the slow half
+    noise = rng.normal(0.0, 0.05, n)
+    holds = 5.0 + 1.5 * (d[:, 1] - 0.55) + noise
+    motion, _ = fit_motion_correction([holds], [d], ["a", "b", "c"])
+    assert motion is not None and motion.sources == ("b",)
+    # the bias follows b in the fast half, and is flat in the slow one
+    fast_only = np.where(np.arange(n) < 14, 5.0 + 1.5 * (d[:, 1] - 0.8), 4.4) + noise
+    assert fit_motion_correction([fast_only], [d], ["a", "b", "c"]) == (None, None)
 
 
 def test_a_motion_the_baseline_never_held_is_not_compared():
