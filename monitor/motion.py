@@ -61,7 +61,9 @@ RANGE_MARGIN = 0.1
 #: A further descriptor is taken only where it cuts the leave-one-out (PRESS) error of
 #: the best smaller subset by a tenth: each coefficient must earn its place.
 EARN = 0.9
-#: Baseline samples per fitted coefficient of the full model, at least.
+#: Baseline samples per fitted coefficient, at least: subsets of up to n / 10 - 1
+#: descriptors are tried (below 10 per coefficient of the model of every usable
+#: descriptor, only those that hold across the baseline's halves are kept).
 SAMPLES_PER_COEFFICIENT = 10
 #: Smallest baseline std of a descriptor that takes part [excitation, 1]: the width of
 #: the monitor's default gating threshold. A descriptor that moves less does not tell
@@ -278,8 +280,7 @@ def fit_motion_correction(
     if best is None or not math.sqrt(best[0] / loo_mean) < GAIN:
         return None, None
     _, keep, coef = best
-    if few and not _holds_across_halves(
-            x, d[:, keep] - center[keep], sw):
+    if few and not _holds_across_halves(x, d[:, keep] - center[keep], sw):
         return None, None
     k = len(keep)
     dk = d[:, keep]
