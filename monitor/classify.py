@@ -172,6 +172,36 @@ def _regress(a00: float, b0: float, yy: float, a01: FloatArray, a11: FloatArray,
     return rss, beta0, beta1
 
 
+#: A stretch between two samples longer than this many median spacings is a gap in
+#: which a ramp may start anywhere (:func:`fit_change`).
+GAP_SPACINGS = 2.0
+
+
+def _ramp_starts(t: FloatArray, ks: np.ndarray) -> tuple[np.ndarray, FloatArray]:
+    """Candidate ramp starts of :func:`fit_change`, in time order: (position in `ks`
+    of the first sample k the ramp reaches, start time tau [s]). Each candidate sample k starts
+    one at t_k; where t_k - t_(k-1) exceeds GAP_SPACINGS median spacings, starts
+    every spacing inside the gap are added (k the first sample after it)."""
+    dt = np.diff(t)
+    spacing = float(np.median(dt)) if dt.size else 0.0
+    pos = np.arange(ks.size)
+    if spacing <= 0:
+        return pos, t[ks]
+    gaps = pos[(t[ks] - t[ks - 1]) > GAP_SPACINGS * spacing]
+    if not gaps.size:
+        return pos, t[ks]
+    k = ks[gaps]
+    counts = np.ceil((t[k] - t[k - 1]) / spacing).astype(int) - 1
+    p_in = np.repeat(gaps, counts)
+    j = np.arange(p_in.size) - np.repeat(np.cumsum(counts) - counts, counts) + 1
+    tau_in = t[ks[p_in] - 1] + j * spacing
+    keep = tau_in < t[ks[p_in]]
+    k_all = np.concatenate([pos, p_in[keep]])
+    tau_all = np.concatenate([t[ks], tau_in[keep]])
+    order = np.argsort(tau_all, kind="stable")
+    return k_all[order], tau_all[order]
+
+
 def _suffix(x: FloatArray) -> FloatArray:
     """s_k = sum_{i >= k} x_i."""
     return np.cumsum(x[::-1])[::-1]
@@ -275,16 +305,23 @@ def fit_change(
     yy = float(yw @ yw)
     a01_s, a11_s = s0, s0
     rss_s, b0_s, b1_s = _regress(a00, b0, yy, a01_s, a11_s, y0)
-    a01_r = s1 - tk * s0
-    a11_r = np.maximum(s2 - 2.0 * tk * s1 + tk * tk * s0, 0.0)
-    rss_r, b0_r, b1_r = _regress(a00, b0, yy, a01_r, a11_r, y1 - tk * y0)
+    # ramp starts: at each candidate sample, and across a gap between samples (a stretch
+    # without compared samples, longer than GAP_SPACINGS spacings) every spacing inside
+    # it too: a wear may have begun anywhere there, and a start inside fits the samples
+    # after the gap with a level and a slope of its own (same suffix sums, t_k -> tau)
+    r_idx, r_tau = _ramp_starts(t, ks)
+    tk = r_tau - t[-1]
+    s0r, s1r, s2r, y0r, y1r = (a[r_idx] for a in (s0, s1, s2, y0, y1))
+    a01_r = s1r - tk * s0r
+    a11_r = np.maximum(s2r - 2.0 * tk * s1r + tk * tk * s0r, 0.0)
+    rss_r, b0_r, b1_r = _regress(a00, b0, yy, a01_r, a11_r, y1r - tk * y0r)
     rss0 = yy - b0 * b0 / a00
     rss_r_all = rss_r
     early = None
     if earliest is not None and np.any(t[ks] >= earliest):
         # only change times after `earliest` (the step sits between samples k-1 and k)
-        early = t[ks] < earliest
-        rss_s = np.where(early, np.inf, rss_s)
+        early = r_tau < earliest
+        rss_s = np.where(t[ks] < earliest, np.inf, rss_s)
         rss_r = np.where(early, np.inf, rss_r)
     js = int(np.argmin(rss_s))
     jr = int(np.argmin(rss_r))
@@ -316,7 +353,7 @@ def fit_change(
     slope = float(b1_r[jr])
     slope_std = math.sqrt(max(c11, 0.0))
     step_onset = float(0.5 * (t[ks[js] - 1] + t[ks[js]]))
-    ramp_onset = float(t[ks[jr]])
+    ramp_onset = float(r_tau[jr])
     if kind is FaultKind.BREAK:
         s00, s01, s11 = cov(js, a01_s, a11_s, float(rss_s[js]))
         before = mean + float(b0_s[js])
@@ -328,12 +365,17 @@ def fit_change(
         times_low, times_high = t[ks - 1], t[ks]
         onset = step_onset
     else:
-        span = float(t[-1] - t[ks[jr]])
+        span = float(t[-1] - ramp_onset)
         before = mean + float(b0_r[jr])
         after = before + slope * span
         before_var, after_var = c00, c00 + 2.0 * span * c01 + span * span * c11
         within = rss_r <= rss_r[jr] + crit1
-        times_low = times_high = t[ks]
+        # the best start lies between the neighbouring candidates of those that fit
+        # (those searched: not before `earliest`)
+        searched = np.isfinite(rss_r)
+        prev = np.concatenate([[False], searched[:-1]])
+        times_low = np.where(prev, np.concatenate([r_tau[:1], r_tau[:-1]]), r_tau)
+        times_high = np.concatenate([r_tau[1:], r_tau[-1:]])
         onset = ramp_onset
     return ChangeFit(
         kind=kind,

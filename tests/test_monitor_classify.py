@@ -218,3 +218,22 @@ def test_a_wear_that_began_inside_the_baseline_is_dated_there(seed) -> None:
     lo, hi = a.onset_interval
     assert lo <= 45.0 <= hi
     assert [(str(b.kind), b.onset) for b in mon.alarms] == [("wear", a.onset)]
+
+
+def test_a_wear_that_begins_in_a_gap_of_samples_is_dated_across_the_gap() -> None:
+    """Compared samples at 0-15 s and 40-45 s only (a stretch of other motion between),
+    a wear from 27 s: the ramp may start anywhere in the gap, so its onset interval
+    spans what the samples cannot tell. With ramp starts only at sample times the
+    interval ended at 14.5 s in all six seeds and never held the onset (measured); now
+    it holds it in all six (measured lows 10.0-13.0 s, highs 28.5-35.5 s)."""
+    ref = Reference(mean=1.0, coefficients=((),), innovation_var=(0.01,),
+                    n_samples=1000, phi_sum_se=0.0)
+    t = np.concatenate([np.arange(0.0, 15.0, 0.5), np.arange(40.0, 45.01, 0.5)])
+    for seed in range(6):
+        noise = np.random.default_rng(seed).normal(0.0, 0.1, t.size)
+        fit = fit_change(t, 1.0 + 0.05 * np.maximum(t - 27.0, 0.0) + noise, ref,
+                         earliest=10.0)
+        assert str(fit.kind) == "wear", seed
+        assert fit.onset_low <= 27.0 <= fit.onset_high, seed
+        assert fit.onset_low >= 10.0 and fit.onset_high <= 40.0, seed
+        assert 0.02 < fit.slope < 0.08, seed  # measured 0.024-0.062
