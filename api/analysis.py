@@ -533,11 +533,13 @@ def _before_the_step(stepped: Mapping[str, Mapping], health: dict, alarms: list,
         tried[axis] = entry
         if duration < 2.0 * choice.window:
             entry["reason"] = f"no healthy stretch before the step at t = {t_step:.4g} s"
+            alarms = _undated_in_baseline(alarms, axis, hits, float(table.t_start[0]))
             continue
         try:
             again = analyze_again(duration)
         except ValueError as exc:  # too short to identify the baseline stretch, ...
             entry["reason"] = f"the stretch before the step could not be analysed: {exc}"
+            alarms = _undated_in_baseline(alarms, axis, hits, float(table.t_start[0]))
             continue
         s_health, s_alarms = dict(again.health), list(again.alarms)
         entry["window"] = again.config.window
@@ -555,6 +557,7 @@ def _before_the_step(stepped: Mapping[str, Mapping], health: dict, alarms: list,
                 f"gives {h.get('status')}" if first is None else
                 f"alarms on {first.get('parameter')} {first.get('direction')}")
                 + ", not the step found inside the default baseline")
+            alarms = _undated_in_baseline(alarms, axis, hits, float(table.t_start[0]))
             continue
         h = dict(h)
         h["decided_by"] = "before_step"
@@ -573,6 +576,35 @@ def _before_the_step(stepped: Mapping[str, Mapping], health: dict, alarms: list,
         entry["taken"] = True
     base_info["before_step"] = tried
     return health, alarms, trends, series
+
+
+def _undated_in_baseline(alarms: list, axis: str, hits: Mapping[str, Mapping],
+                         t_first: float) -> list:
+    """The alarms of `axis` on a parameter that stepped inside the default baseline
+    (`hits`, :func:`baseline_steadiness`), in the step's direction, where the stretch
+    before the step could not judge them: the change began inside the baseline, and
+    the alarm, the first estimate after it that differs, dates it late. Such an alarm
+    says its onset is not dated (``onset_dated`` False, ``onset_interval`` from the
+    recording's first window, `t_first` [s], to the alarm's onset, ``onset_note``);
+    axis, parameter, kind and magnitude stay as the monitor found them."""
+    out = []
+    for a in alarms:
+        hit = hits.get(str(a.get("parameter"))) if a.get("axis") == axis else None
+        if hit is None or float(a.get("magnitude") or 0.0) * float(hit["change"]) <= 0:
+            out.append(a)
+            continue
+        a = dict(a)
+        onset = float(a["onset"])
+        a["onset_dated"] = False
+        a["onset_interval"] = [min(t_first, onset), onset]
+        a["onset_note"] = (
+            f"the change began inside the baseline stretch (its trend test: "
+            f"{a.get('parameter')} by {float(hit['change']):+.3g} at about "
+            f"t = {float(hit['at']):.4g} s) and the stretch before it could not judge it: "
+            f"this alarm, after the baseline, dates it late; its onset is not dated "
+            f"(before t = {onset:.4g} s)")
+        out.append(a)
+    return out
 
 
 #: A single recording shorter than 60 s has a default baseline shorter than this [s]
@@ -1898,6 +1930,7 @@ def _alarm_in_own_time(d: dict[str, object], table: EstimateTable,
         k += 1
     out["run"] = runs[k].source.path
     out["run_index"] = k
+    out.setdefault("onset_dated", True)  # False: see _undated_in_baseline
     out["onset_history"] = onset
     for key in _TIME_KEYS:
         value = d.get(key)

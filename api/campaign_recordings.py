@@ -56,7 +56,9 @@ is a false alarm. False alarms per hour: the healthy recordings' false alarms ov
 their recorded hours. A detection of kind ``change`` (the monitor could not yet tell
 a break from wear) is not right; where its axis, parameter and onset are, and no
 other alarm came, it is ``undecided``: it says what it does not know, and it is not
-counted as a wrong alarm.
+counted as a wrong alarm. So is a detection right but for its onset that says its onset
+is not dated (``onset_dated`` False: the change began inside the baseline stretch)
+where the true onset lies in its stated ``onset_interval`` (``undated``).
 
 "The shortest recording that decides": per group, the shortest duration from which on
 every recording of the group got a decision (an answer other than
@@ -319,7 +321,7 @@ def score_recording(truth: Mapping[str, object], alarms: Sequence[Mapping[str, o
         "detected_parameter": "", "onset_estimate": math.nan, "onset_error": math.nan,
         "detected_at": math.nan, "delay": math.nan, "magnitude": math.nan, "side_effects": 0,
         "kind_correct": None, "axis_correct": None, "parameter_correct": None,
-        "undecided": False,
+        "undecided": False, "undated": False,
         "onset_correct": None, "right": None, "clean": None,
     }
     if kind == "none":
@@ -358,9 +360,15 @@ def score_recording(truth: Mapping[str, object], alarms: Sequence[Mapping[str, o
     row["clean"] = bool(row["right"] and row["false_alarms"] == 0)
     # right but for the kind, which the alarm says it cannot tell yet: not right, and
     # not a wrong alarm either
-    row["undecided"] = bool(row["detected_kind"] == "change" and row["axis_correct"]
-                            and row["parameter_correct"] and row["onset_correct"]
-                            and row["false_alarms"] == 0)
+    # or right but for its onset, which it says it cannot date (it began inside the
+    # baseline stretch, before the stated bound): not right, not wrong
+    interval = det.get("onset_interval") or (math.nan, math.nan)
+    lo, hi = (math.nan if x is None else float(x) for x in interval)
+    row["undated"] = bool(det.get("onset_dated") is False and lo <= onset <= hi)
+    row["undecided"] = bool(not row["right"] and row["axis_correct"] and row["parameter_correct"]
+                            and row["false_alarms"] == 0 and (
+                                (row["detected_kind"] == "change" and row["onset_correct"])
+                                or (row["undated"] and row["detected_kind"] in (kind, "change"))))
     return row
 
 
@@ -377,11 +385,13 @@ def _failure(row: Mapping[str, object]) -> str:
         parts.append(f"axis {row['detected_axis']}")
     if not row["parameter_correct"]:
         parts.append(f"parameter {row['detected_parameter']}")
-    if row.get("undecided"):
+    if row.get("undecided") and row["detected_kind"] == "change":
         parts.append("break or wear not yet told apart (kind change)")
     elif not row["kind_correct"]:
         parts.append(f"kind {row['detected_kind']}")
-    if not row["onset_correct"]:
+    if row.get("undated"):
+        parts.append("onset not dated (began inside the baseline)")
+    elif not row["onset_correct"]:
         parts.append(f"onset error {float(row['onset_error']):+.1f} s")
     if row["false_alarms"]:
         parts.append(f"{row['false_alarms']} false alarm(s)")
@@ -745,7 +755,8 @@ def recordings_summary_text(summary: Mapping[str, object]) -> str:
             f"recordings < {c['target_duration']:g} s: {t['short_not_enough_data']} of "
             f"{t['short']} 'not enough data', {t['short_wrong_alarms']} wrong alarm(s), "
             f"{t['silent_misses_short']} silent miss(es), {t['undecided_short']} alarm(s) "
-            f"of a change not yet told break or wear (>= {c['target_duration']:g} s: "
+            f"saying what they cannot tell yet (break or wear, or the onset; >= "
+            f"{c['target_duration']:g} s: "
             f"{t['undecided_60']}).",
             "",
             f"{'controller trajectory':28s} {'n':>3s} {'det':>5s} {'right':>6s} {'r>=60':>6s} "

@@ -129,6 +129,8 @@ def _alarm_lines(a: Mapping[str, object], unit: str) -> list[str]:
         f"{_num(a['value_before'], unit)} -> {_num(a['value_after'], unit)} "
         f"({_pct(a.get('relative_change'))} from baseline), {a['status']}"
     ]
+    if a.get("onset_dated") is False:
+        lines.append(f"        onset not dated: {a.get('onset_note')}")
     if a.get("slope") is not None:
         lines.append(f"        slope {_num(a['slope'], unit + ' per s' if unit else 'per s')}")
     causes = ", ".join(str(c) for c in a.get("causes") or ())

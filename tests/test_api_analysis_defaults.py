@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from api.analysis import RESOLUTION_FACTOR, analyze
-from api.cli_analyze import summary_text
+from api.analysis import RESOLUTION_FACTOR, _undated_in_baseline, analyze
+from api.cli_analyze import _alarm_lines, summary_text
 from api.machine_config import machine_config_from_mapping
 from plant.recording import Samples, write_recording
 from tests._testset_cases import GEOMETRY, made_alone
@@ -219,6 +219,33 @@ def test_a_step_the_stretch_before_it_does_not_confirm_leaves_the_axis_undecided
     assert y["status"] == "not_enough_baseline" and y.get("decided_by") is None
     assert y["baseline_change"]["viscous"]["change"] > 2.0  # measured +5.4 N s/m
     assert report.alarms == ()
+
+
+def test_an_alarm_after_a_baseline_that_holds_its_change_says_its_onset_is_not_dated(
+        ) -> None:
+    # the seed-7 set's recording 71 (a 120-s mix, x periodic +67 % at 28.6 s inside the
+    # 40-s default baseline; the 38 s before the step found at 38.5 s do not resolve
+    # it) had its alarm after the baseline dated 10.4 s late at 39.0 s. Such an alarm
+    # now bounds its onset instead; one in the other direction, or of another
+    # parameter or axis, is another change and keeps its date
+    hits = {"periodic": {"change": 0.558, "at": 38.5, "z": 9.0}}
+    alarms = [{"axis": "x", "parameter": "periodic", "magnitude": 0.675, "onset": 39.0,
+               "onset_interval": [38.5, 41.5], "onset_dated": True},
+              {"axis": "x", "parameter": "periodic", "magnitude": -0.4, "onset": 70.0,
+               "onset_dated": True},
+              {"axis": "x", "parameter": "coulomb", "magnitude": 2.0, "onset": 50.0,
+               "onset_dated": True},
+              {"axis": "y", "parameter": "periodic", "magnitude": 0.5, "onset": 45.0,
+               "onset_dated": True}]
+    out = _undated_in_baseline(alarms, "x", hits, 0.268)
+    assert out[0]["onset_dated"] is False and out[0]["onset_interval"] == [0.268, 39.0]
+    assert out[0]["onset"] == 39.0 and "inside the baseline" in out[0]["onset_note"]
+    assert out[1:] == alarms[1:] and alarms[0]["onset_dated"] is True  # a copy
+    lines = _alarm_lines({**out[0], "kind": "break", "direction": "up", "run": "r.csv",
+                          "value_before": 1.06, "value_after": 1.74, "status": "open",
+                          "part": "drive"}, "N")
+    assert any(line.strip().startswith("onset not dated: the change began inside")
+               for line in lines)
 
 
 @pytest.mark.slow

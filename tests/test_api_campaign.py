@@ -401,6 +401,7 @@ def test_parser_registers_the_campaign_subcommand() -> None:
 from api.campaign import campaign_mode  # noqa: E402
 from api.campaign_recordings import (  # noqa: E402
     RecordingCampaignSpec,
+    _failure,
     recordings_campaign_from_mapping,
     recordings_summary_text,
     score_recording,
@@ -455,6 +456,17 @@ def test_recording_scoring_right_wrong_and_false_alarms() -> None:
     assert not open_kind["right"] and open_kind["undecided"] and open_kind["answer"] == "alarm"
     assert not score_recording(_TRUTH, [_rec_alarm(kind="change", onset=34.0)], {})["undecided"]
     assert not ok["undecided"]
+    # an alarm that says its onset is not dated (the change began inside the baseline):
+    # not right, not wrong where the true onset lies in its stated interval; wrong where not
+    undated = _rec_alarm(onset=39.0, onset_dated=False, onset_interval=[0.3, 39.0])
+    row = score_recording(_TRUTH, [undated], {"x": "break"})
+    assert not row["right"] and row["undated"] and row["undecided"]
+    assert "onset not dated" in _failure(row)
+    outside = score_recording({**_TRUTH, "onset": 20.0},
+                              [{**undated, "onset_interval": [25.0, 39.0]}], {"x": "break"})
+    assert not outside["undated"] and not outside["undecided"] and not outside["right"]
+    dated = score_recording(_TRUTH, [{**undated, "onset_dated": True}], {"x": "break"})
+    assert not dated["undated"] and not dated["undecided"]
 
 
 def test_recording_answers_healthy_not_enough_data_and_no_model() -> None:
