@@ -55,10 +55,12 @@ alarm's ``side_effects``, which are not alarms). On a healthy recording every al
 is a false alarm. False alarms per hour: the healthy recordings' false alarms over
 their recorded hours. A detection of kind ``change`` (the monitor could not yet tell
 a break from wear) is not right; where its axis, parameter and onset are, and no
-other alarm came, it is ``undecided``: it says what it does not know, and it is not
-counted as a wrong alarm. So is a detection right but for its onset that says its onset
-is not dated (``onset_dated`` False: the change began inside the baseline stretch)
-where the true onset lies in its stated ``onset_interval`` (``undated``).
+other alarm came (its onset within the tolerance, or the true onset inside its stated
+``onset_interval``: a change not told break or wear has no one onset time), it is
+``undecided``: it says what it does not know, and it is not counted as a wrong
+alarm. So is a detection right but for its onset that says its onset is not dated
+(``onset_dated`` False: the change began inside the baseline stretch) where the true
+onset lies in its stated ``onset_interval`` (``undated``).
 
 "The shortest recording that decides": per group, the shortest duration from which on
 every recording of the group got a decision (an answer other than
@@ -364,10 +366,14 @@ def score_recording(truth: Mapping[str, object], alarms: Sequence[Mapping[str, o
     # baseline stretch, before the stated bound): not right, not wrong
     interval = det.get("onset_interval") or (math.nan, math.nan)
     lo, hi = (math.nan if x is None else float(x) for x in interval)
-    row["undated"] = bool(det.get("onset_dated") is False and lo <= onset <= hi)
+    inside = bool(lo <= onset <= hi)
+    row["undated"] = bool(det.get("onset_dated") is False and inside)
+    # a change (kind not told) holds its onset to its interval, not to one time: the
+    # step's and the ramp's onsets differ
     row["undecided"] = bool(not row["right"] and row["axis_correct"] and row["parameter_correct"]
                             and row["false_alarms"] == 0 and (
-                                (row["detected_kind"] == "change" and row["onset_correct"])
+                                (row["detected_kind"] == "change"
+                                 and (row["onset_correct"] or inside))
                                 or (row["undated"] and row["detected_kind"] in (kind, "change"))))
     return row
 

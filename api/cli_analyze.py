@@ -13,7 +13,7 @@ import json
 import math
 import sys
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 DEFAULT_OUT = "torquewatch-out/analyze"
@@ -122,10 +122,19 @@ def _reads(kind: object) -> str:
     return _READS.get(str(kind), str(kind).upper())
 
 
+def _interval(x: object) -> str:
+    """' (lo-hi s)' of an onset interval, '' where it is missing or a point."""
+    if not isinstance(x, Sequence) or len(x) != 2 or None in x:
+        return ""
+    lo, hi = (float(v) for v in x)
+    return f" ({lo:.4g}-{hi:.4g} s)" if hi > lo else ""
+
+
 def _alarm_lines(a: Mapping[str, object], unit: str) -> list[str]:
     lines = [
         f"  ALARM {a['parameter']}: {_reads(a['kind'])} ({a['direction']}), onset "
-        f"t = {_time(a['onset'])} in {Path(str(a['run'])).name}, "
+        f"t = {_time(a['onset'])}{_interval(a.get('onset_interval'))} in "
+        f"{Path(str(a['run'])).name}, "
         f"{_num(a['value_before'], unit)} -> {_num(a['value_after'], unit)} "
         f"({_pct(a.get('relative_change'))} from baseline), {a['status']}"
     ]

@@ -455,6 +455,11 @@ def test_recording_scoring_right_wrong_and_false_alarms() -> None:
     open_kind = score_recording(_TRUTH, [_rec_alarm(kind="change")], {"x": "change"})
     assert not open_kind["right"] and open_kind["undecided"] and open_kind["answer"] == "alarm"
     assert not score_recording(_TRUTH, [_rec_alarm(kind="change", onset=34.0)], {})["undecided"]
+    # ... its onset is its interval: one that holds the true onset is undecided too
+    wide = _rec_alarm(kind="change", onset=38.7, onset_interval=[20.7, 38.7])
+    assert score_recording(_TRUTH, [wide], {})["undecided"]
+    assert not score_recording(_TRUTH, [{**wide, "onset_interval": [31.0, 38.7]}],
+                               {})["undecided"]
     assert not ok["undecided"]
     # an alarm that says its onset is not dated (the change began inside the baseline):
     # not right, not wrong where the true onset lies in its stated interval; wrong where not
