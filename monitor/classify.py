@@ -175,13 +175,17 @@ def _regress(a00: float, b0: float, yy: float, a01: FloatArray, a11: FloatArray,
 #: A stretch between two samples longer than this many median spacings is a gap in
 #: which a ramp may start anywhere (:func:`fit_change`).
 GAP_SPACINGS = 2.0
+#: At most this many ramp starts are tried inside one gap (evenly spaced: a day
+#: between two runs of a history is not searched second by second).
+GAP_STARTS = 64
 
 
 def _ramp_starts(t: FloatArray, ks: np.ndarray) -> tuple[np.ndarray, FloatArray]:
     """Candidate ramp starts of :func:`fit_change`, in time order: (position in `ks`
     of the first sample k the ramp reaches, start time tau [s]). Each candidate sample k starts
     one at t_k; where t_k - t_(k-1) exceeds GAP_SPACINGS median spacings, starts
-    every spacing inside the gap are added (k the first sample after it)."""
+    every spacing inside the gap are added (k the first sample after it), at most
+    GAP_STARTS evenly spaced ones."""
     dt = np.diff(t)
     spacing = float(np.median(dt)) if dt.size else 0.0
     pos = np.arange(ks.size)
@@ -191,10 +195,12 @@ def _ramp_starts(t: FloatArray, ks: np.ndarray) -> tuple[np.ndarray, FloatArray]
     if not gaps.size:
         return pos, t[ks]
     k = ks[gaps]
-    counts = np.ceil((t[k] - t[k - 1]) / spacing).astype(int) - 1
+    length = t[k] - t[k - 1]
+    counts = np.minimum(np.ceil(length / spacing).astype(int) - 1, GAP_STARTS)
+    step = np.maximum(spacing, length / (counts + 1))
     p_in = np.repeat(gaps, counts)
     j = np.arange(p_in.size) - np.repeat(np.cumsum(counts) - counts, counts) + 1
-    tau_in = t[ks[p_in] - 1] + j * spacing
+    tau_in = t[ks[p_in] - 1] + j * np.repeat(step, counts)
     keep = tau_in < t[ks[p_in]]
     k_all = np.concatenate([pos, p_in[keep]])
     tau_all = np.concatenate([t[ks], tau_in[keep]])

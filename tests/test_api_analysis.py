@@ -152,7 +152,16 @@ def test_wear_across_runs_is_wear_of_x_viscous(wear_report) -> None:
     # t = T0 + 5 days + 10 s. Measured error 7.4 s; tolerance one run interval.
     true_onset = T0_UNIX + WEAR_FROM * DAY + RUN / 2
     assert abs(a["onset"] - true_onset) < DAY
-    assert a["run"].endswith(f"machine_{N_WEAR - WEAR_FROM:02d}.parquet")
+    # run 5 is the last at the old level: the ramp starts in it, or in the day after it
+    # (a ramp may start inside a gap between samples), where the change is first seen in
+    # run 6 and the alarm names both (measured: 2.6 h after run 5 began, the interval
+    # from 4.2 to 5.9 days)
+    five, six = (f"machine_{N_WEAR - k:02d}.parquet" for k in (WEAR_FROM, WEAR_FROM + 1))
+    if "onset_between_runs" in a:
+        assert [Path(x).name for x in a["onset_between_runs"]] == [five, six]
+        assert a["run"].endswith(six)
+    else:
+        assert a["run"].endswith(five)
     assert a["part"] == "lubricant"
     # 10 runs of +4 % on 20 N s/m (+ the absorbed sqrt term): about +8 N s/m; measured 7.2
     assert 5.0 < a["magnitude"] < 10.0
