@@ -741,10 +741,18 @@ def speed_spread(run: RunEstimates) -> FloatArray:
         return np.full(1, np.nan)
     if prof is None or not bin_s or prof.size == 0:
         return np.full(n, np.nan)
-    lo = np.clip(np.floor((run.window_t_start - run.t_first) / bin_s + 1e-9).astype(np.int64),
-                 0, prof.size - 1)
-    hi = np.clip(np.ceil((run.window_t_end - run.t_first) / bin_s - 1e-9).astype(np.int64),
-                 lo + 1, prof.size)
+    return profile_spread(prof, run.window_t_start - run.t_first,
+                          run.window_t_end - run.t_first, bin_s)
+
+
+def profile_spread(prof: FloatArray, t_start: FloatArray, t_end: FloatArray,
+                   bin_s: float) -> FloatArray:
+    """The coefficient of variation of the speed-profile bins (`prof`, RMS speeds of
+    bins `bin_s` [s] long, the first starting at time 0) that each window [t_start,
+    t_end] [s] covers, shape (n_windows,); NaN where they hold no motion. Shared by
+    :func:`speed_spread` and the service's stream (api.stream)."""
+    lo = np.clip(np.floor(t_start / bin_s + 1e-9).astype(np.int64), 0, prof.size - 1)
+    hi = np.clip(np.ceil(t_end / bin_s - 1e-9).astype(np.int64), lo + 1, prof.size)
     c1 = np.concatenate(([0.0], np.cumsum(prof)))
     c2 = np.concatenate(([0.0], np.cumsum(prof * prof)))
     m = (hi - lo).astype(float)

@@ -33,7 +33,9 @@ stored). Every axis dict carries ``model_check`` once it is known.
 analyze's gating (:mod:`api.analysis`, its functions on the stream's windows), so that
 the stream answers as analyze on the same recording: windows after the baseline whose
 RMS speed (api.runs' rule, per raw window of the samples) is outside the baseline's
-range widened by 10 % count as not excited (``outside_operating_range``; the range is
+range widened by 10 %, or whose speed spread (the coefficient of variation of the
+0.1-s RMS speeds the window covers, api.analysis.speed_spread) is outside the
+baseline's, count as not excited (``outside_operating_range``; the range is
 ``MachineState.operating_range``); ``stale_after``, unless configured, is analyze's
 (``stale_after_from``, from the baseline's windows); the monitor's health is read as analyze
 reads it (``trusted_health``): the baseline's own step test turns an axis whose
@@ -72,6 +74,7 @@ from ._json import json_clean
 from ._types import FloatArray
 from .machine_config import MachineConfig, machine_config_from_mapping, model_plan
 from .model_check import check_model
+from .runs import PROFILE_PERIOD, _add_binned
 from .store import Store, alarms, estimates, machines
 
 #: Layout of the pickled identification state (bump when IdentificationStream changes).
@@ -168,7 +171,12 @@ class MachineState:
     speed_sum: FloatArray = field(default_factory=lambda: np.zeros(0))
     speed_n: FloatArray = field(default_factory=lambda: np.zeros(0))
     q_prev: FloatArray | None = None
-    #: the windows fed to the monitor: t_mid, theta, excitation (as fed), variance, speed
+    # ... and the speed profile's bin sums (api.runs.PROFILE_PERIOD bins), from bin prof_j0
+    prof_j0: int = 0
+    prof_sum: FloatArray = field(default_factory=lambda: np.zeros(0))
+    prof_n: FloatArray = field(default_factory=lambda: np.zeros(0))
+    #: the windows fed to the monitor: t_mid, theta, excitation (as fed), variance,
+    #: speed, speed spread
     hist: dict | None = None
     base_n: int = 0
     operating_range: dict | None = None
@@ -188,6 +196,7 @@ class MachineState:
                              "model_check": self.model_check, "t_first": self.t_first,
                              "speed": (self.speed_j0, self.speed_sum, self.speed_n,
                                        self.q_prev),
+                             "profile": (self.prof_j0, self.prof_sum, self.prof_n),
                              "hist": self.hist, "base_n": self.base_n,
                              "operating_range": self.operating_range,
                              "stale_after": self.stale_after,
@@ -214,7 +223,13 @@ class MachineState:
             st.base_fit, st.model_check = d["base_fit"], d["model_check"]
             st.t_first = d["t_first"]
             st.speed_j0, st.speed_sum, st.speed_n, st.q_prev = d["speed"]
+            # a state written before the speed spread: its windows have none (NaN), and
+            # a baseline without it is not checked for it
+            st.prof_j0, st.prof_sum, st.prof_n = d.get("profile", (0, np.zeros(0),
+                                                                    np.zeros(0)))
             st.hist, st.base_n = d["hist"], d["base_n"]
+            if st.hist is not None and "spread" not in st.hist:
+                st.hist["spread"] = np.full(st.hist["t"].shape, np.nan)
             st.operating_range, st.stale_after = d["operating_range"], d["stale_after"]
             st.base_info = d["base_info"]
         if monitor_state is not None:
@@ -316,15 +331,16 @@ class MachineState:
         exc = np.where(bad, 0.0, w.excitation)
         var = np.where(bad, 0.0, std * std)
         self.t_end_last = float(w.t_end[-1])
+        spread = self._window_spread(w.t_start, w.t_end)
         speed = self._window_speed(w.t_start)
         if self.monitor is not None:
             var = self._floor(var, exc, bad)
-            outside = self._outside_range(t_mid, speed, exc)
-            self._remember(t_mid, w.theta, np.where(outside, 0.0, exc), var, speed)
+            outside = self._outside_range(t_mid, speed, spread, exc)
+            self._remember(t_mid, w.theta, np.where(outside, 0.0, exc), var, speed, spread)
             changed = self._monitor_rows(t_mid, w.theta, exc, var, outside)
         else:
             changed = self._calibrate((w.t_start, w.t_end, t_mid, w.theta, exc, var, speed,
-                                       bad))
+                                       spread, bad))
         data = np.column_stack([w.t_start, w.t_end, w.relative_error, w.theta, std,
                                 w.excitation]).astype("<f8")
         rows = [{"t": float(t_mid[i]), "data": data[i].tobytes()} for i in range(t_mid.size)]
@@ -334,7 +350,7 @@ class MachineState:
         """Keep the windows until the baseline stretch is complete, then start the
         monitor on all of them (module doc); returns the alarms changed."""
         self.pending.append(part)
-        t_start, t_end, t_mid, theta, exc, var, speed, bad = (
+        t_start, t_end, t_mid, theta, exc, var, speed, spread, bad = (
             np.concatenate(x) for x in zip(*self.pending, strict=True))
         if self.base_t0 is None:
             self.base_t0 = float(t_start[0])
@@ -354,12 +370,12 @@ class MachineState:
         self.monitor = Monitor(self.stream.spec.param_labels, settings=settings,
                                causes=self.config.causes, axes=self.axes)
         self.pending = []
-        self._remember(t_mid[:n], theta[:n], exc[:n], var[:n], speed[:n])
+        self._remember(t_mid[:n], theta[:n], exc[:n], var[:n], speed[:n], spread[:n])
         outside = np.zeros(theta.shape, dtype=bool)
         if t_mid.size > n:  # the windows past the baseline: compared only where it saw
-            outside[n:] = self._outside_range(t_mid[n:], speed[n:], exc[n:])
+            outside[n:] = self._outside_range(t_mid[n:], speed[n:], spread[n:], exc[n:])
             self._remember(t_mid[n:], theta[n:], np.where(outside[n:], 0.0, exc[n:]),
-                           var[n:], speed[n:])
+                           var[n:], speed[n:], spread[n:])
         return self._monitor_rows(t_mid, theta, exc, var, outside)
 
     # -- analyze's gating ---------------------------------------------------------------
@@ -384,6 +400,30 @@ class MachineState:
         self.speed_sum = self.speed_sum + np.bincount(j, weights=v2, minlength=size)
         self.speed_n = self.speed_n + np.bincount(j, minlength=size)
         self.q_prev = q[-1:].copy()
+        width = self._profile_width()
+        self.prof_sum, self.prof_n = _add_binned(self.prof_sum, self.prof_n, v2,
+                                                 self.n_samples - self.prof_j0 * width, width)
+
+    def _profile_width(self) -> int:
+        """Samples per speed-profile bin (api.runs' PROFILE_PERIOD rule)."""
+        return max(1, round(PROFILE_PERIOD / self.stream.dt))
+
+    def _window_spread(self, t_start: FloatArray, t_end: FloatArray) -> FloatArray:
+        """Speed spread of the windows [t_start, t_end] (api.analysis.speed_spread, on
+        the bins of this stream's speed profile); the bins before the last window's
+        start are then dropped (later windows start after it)."""
+        from .analysis import profile_spread
+
+        if self.prof_n.size == 0:
+            return np.full(t_start.shape, np.nan)
+        bin_s = self._profile_width() * self.stream.dt
+        t0 = self.t_first + self.prof_j0 * bin_s
+        prof = np.sqrt(self.prof_sum / np.maximum(self.prof_n, 1.0))
+        spread = profile_spread(prof, t_start - t0, t_end - t0, bin_s)
+        drop = int(np.clip(np.floor((t_start[-1] - t0) / bin_s + 1e-9), 0, prof.size - 1))
+        self.prof_sum, self.prof_n = self.prof_sum[drop:], self.prof_n[drop:]
+        self.prof_j0 += drop
+        return spread
 
     def _window_speed(self, t_start: FloatArray) -> FloatArray:
         """RMS speed of the windows starting at `t_start` (api.runs' rule); the sums of
@@ -416,7 +456,7 @@ class MachineState:
         return information_floor(allv, alle, allb, nb, thr)[cut:]
 
     def _remember(self, t: FloatArray, theta: FloatArray, exc: FloatArray, var: FloatArray,
-                  speed: FloatArray) -> None:
+                  speed: FloatArray, spread: FloatArray) -> None:
         """Keep what the gating reads of the windows fed to the monitor: per window its
         time and RMS speed; per monitor bin (the monitor's channels, binned by its
         sample_period as replay_monitor bins analyze's table: one bin per window, since
@@ -425,14 +465,14 @@ class MachineState:
 
         bins = _aggregate_run(t, theta, exc, var, self.monitor.channels,
                               monitor_settings(self.config), flush=True)
-        new = {"t": t, "speed": speed, "bin_t": bins.t, "value": bins.value,
-               "valid": bins.valid}
+        new = {"t": t, "speed": speed, "spread": spread, "bin_t": bins.t,
+               "value": bins.value, "valid": bins.valid}
         if self.hist is None:
             self.hist = {k: np.array(v) for k, v in new.items()}
             self.hist["base_bins"] = bins.t.size  # the baseline's windows come first
         else:
             self.hist.update({k: np.concatenate((self.hist[k], v)) for k, v in new.items()})
-        for keys, first in ((("t", "speed"), self.base_n),
+        for keys, first in ((("t", "speed", "spread"), self.base_n),
                             (("bin_t", "value", "valid"), self.hist["base_bins"])):
             size = self.hist[keys[0]].shape[0]
             extra = size - first - HISTORY_WINDOWS
@@ -440,10 +480,12 @@ class MachineState:
                 keep = np.r_[0:first, first + extra:size]
                 self.hist.update({k: self.hist[k][keep] for k in keys})
 
-    def _outside_range(self, t: FloatArray, speed: FloatArray, exc: FloatArray) -> FloatArray:
+    def _outside_range(self, t: FloatArray, speed: FloatArray, spread: FloatArray,
+                       exc: FloatArray) -> FloatArray:
         """(n, n_params) parameters of windows (after the baseline) not to compare: at an
-        RMS speed the baseline did not see, or excited less than its baseline's estimates
-        were (api.analysis' operating-range check); the monitor keeps them aside."""
+        RMS speed or a speed spread the baseline did not see, or excited less than its
+        baseline's estimates were (api.analysis' operating-range check); the monitor
+        keeps them aside."""
         from types import SimpleNamespace
 
         from .analysis import outside_operating_range
@@ -451,12 +493,14 @@ class MachineState:
         base = self.hist["speed"][:self.base_n]
         old = self.hist["speed"][self.base_n:]
         all_speed = np.concatenate((base, old, speed))
+        all_spread = np.concatenate((self.hist["spread"], spread))
         t_all = np.concatenate((self.hist["t"], t))
         base_exc = self.base_info[1]
         n_par = base_exc.shape[1]
         # only the baseline's excitation is read: the windows between are left unmasked
         all_exc = np.vstack((base_exc, np.zeros((old.size, n_par)), exc))
-        table = SimpleNamespace(speed=all_speed, theta=np.zeros((all_speed.size, n_par)),
+        table = SimpleNamespace(speed=all_speed, speed_spread=all_spread,
+                                theta=np.zeros((all_speed.size, n_par)),
                                 n_rows=all_speed.size, t_history=t_all,
                                 labels=self.stream.spec.param_labels)
         thr = monitor_settings(self.config).excitation_threshold

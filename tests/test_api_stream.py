@@ -147,6 +147,35 @@ def test_reloading_after_every_batch_equals_the_uninterrupted_stream_to_the_bit(
     assert a.monitor.to_json() == b.monitor.to_json()
 
 
+def test_a_state_saved_before_the_speed_spread_loads_and_goes_on(recording) -> None:
+    """A stream state written before the speed profile was kept (no ``profile``, no
+    ``spread`` in the history) loads: its windows' spreads are unknown (NaN), the
+    baseline's range has none, so no window is set aside for it; the stream goes on."""
+    import pickle
+
+    _, samples = recording
+    config = machine_config_from_mapping(BREAK_CONFIG)
+    bodies = list(batches(samples, 2000))
+    st = MachineState(config=config)
+    for body in bodies[:25]:  # 50 s at 1 kHz: past the 40-s baseline, before the break
+        st.ingest_samples(np.array(body["t"]), body["axes"])
+    d = pickle.loads(st.dump_stream())  # noqa: S301 (written just above)
+    del d["profile"]
+    del d["hist"]["spread"]
+    old = MachineState.load(config, st.mode, pickle.dumps(d), st.dump_monitor(),
+                            st.t_last, st.n_samples)
+    assert np.isnan(old.hist["spread"]).all() and old.prof_n.size == 0
+    for body in bodies[25:]:
+        old.ingest_samples(np.array(body["t"]), body["axes"])
+        st.ingest_samples(np.array(body["t"]), body["axes"])
+    assert "speed_spread_low" not in old.operating_range
+    assert "speed_spread_low" in st.operating_range
+    # the break recording's circle: no window is outside either range, same answer
+    assert {a: h["status"] for a, h in old.health({})["health"].items()} == {
+        a: h["status"] for a, h in st.health({})["health"].items()} == {
+        "x": "healthy", "y": "break"}
+
+
 def test_baseline_waits_for_its_duration_then_calibrates(recording) -> None:
     _, samples = recording
     config = machine_config_from_mapping(BREAK_CONFIG)
@@ -326,6 +355,15 @@ def test_a_break_at_speeds_the_baseline_never_saw_is_dated_alike_by_stream_and_a
     for body in batches(samples, 1000):
         st.ingest_samples(np.array(body["t"]), body["axes"])
     assert report.baseline["operating_range"]["outside_share"] > 0.5  # measured 0.64
+    # the speed spread's range is analyze's (measured high 0.464), and so is the share of
+    # the windows after the baseline outside it (the moves': 0.20 of the stream's 95,
+    # 0.21 of analyze's 96, which hold the stream's still open last window too)
+    want_range = report.baseline["operating_range"]
+    for k in ("speed_spread_low", "speed_spread_high"):
+        assert st.operating_range[k] == pytest.approx(want_range[k], rel=1e-6, abs=1e-12), k
+    got_share = st.operating_range["spread_outside_share"]
+    assert 0.1 < got_share < 0.4
+    assert abs(got_share - want_range["spread_outside_share"]) <= 0.02
     got, want = st.health({})["all_alarms"], report.alarms
     assert [(a["axis"], a["parameter"], a["kind"]) for a in want] == [("y", "viscous",
                                                                        "break")]
