@@ -571,11 +571,40 @@ def _before_the_step(stepped: Mapping[str, Mapping], health: dict, alarms: list,
         health[axis] = h
         alarms = [a for a in alarms if a.get("axis") != axis] + [
             a for a in s_alarms if a.get("axis") == axis]
+        alarms = _wear_from_baseline_end(alarms, axis, float(again.baseline["t_end"]),
+                                         float(again.config.window),
+                                         float(table.t_start[0]), t_step)
         trends[axis] = dict(again.trends).get(axis, trends.get(axis))
         series[axis] = (again.estimates, again.monitor_result, ())
         entry["taken"] = True
     base_info["before_step"] = tried
     return health, alarms, trends, series
+
+
+def _wear_from_baseline_end(alarms: list, axis: str, t_base: float, window: float,
+                            t_first: float, t_step: float) -> list:
+    """The wear alarms of `axis` judged from the stretch before a step whose ramp
+    starts where that baseline ends (its last estimate at `t_base` [s], within one
+    `window`): the default baseline's step test saw the change at about `t_step`, and
+    a slow rise that began earlier does not trip the shorter baseline's own test. Such
+    an alarm says its onset is not dated (as :func:`_undated_in_baseline`): a 180-s
+    multi-sine's periodic wear from 29.9 s, judged from the 55 s before the step found
+    at 57.3 s, was dated 54.4 s."""
+    out = []
+    for a in alarms:
+        if (a.get("axis") != axis or str(a.get("kind")) != "wear"
+                or float(a["onset"]) > t_base + window):
+            out.append(a)
+            continue
+        onset = float(a["onset"])
+        out.append({**a, "onset_dated": False,
+                    "onset_interval": [min(t_first, onset), onset],
+                    "onset_note": (
+                        f"the wear's ramp starts where the baseline before the step (found "
+                        f"at about t = {t_step:.4g} s) ends: a slow rise that began inside "
+                        f"it does not trip its step test; its onset is not dated (before "
+                        f"t = {onset:.4g} s)")})
+    return out
 
 
 def _undated_in_baseline(alarms: list, axis: str, hits: Mapping[str, Mapping],

@@ -25,7 +25,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from api.analysis import RESOLUTION_FACTOR, _undated_in_baseline, analyze
+from api.analysis import (
+    RESOLUTION_FACTOR,
+    _undated_in_baseline,
+    _wear_from_baseline_end,
+    analyze,
+)
 from api.cli_analyze import _alarm_lines, summary_text
 from api.machine_config import machine_config_from_mapping
 from plant.recording import Samples, write_recording
@@ -246,6 +251,25 @@ def test_an_alarm_after_a_baseline_that_holds_its_change_says_its_onset_is_not_d
                           "part": "drive"}, "N")
     assert any(line.strip().startswith("onset not dated: the change began inside")
                for line in lines)
+
+
+def test_a_wear_from_the_end_of_the_baseline_before_a_step_is_not_dated() -> None:
+    # the seed-5 set's recording 61 (a 180-s multi-sine, x periodic wearing from 29.9 s):
+    # the default baseline's step test saw the change at 57.3 s, the 55 s before it were
+    # the baseline, and the wear's ramp started where they end, 54.4 s. A wear starting
+    # later, or a break there, keeps its date
+    alarms = [{"axis": "x", "parameter": "periodic", "kind": "wear", "onset": 54.44,
+               "onset_interval": [54.44, 79.9], "onset_dated": True},
+              {"axis": "x", "parameter": "coulomb", "kind": "wear", "onset": 70.0,
+               "onset_dated": True},
+              {"axis": "x", "parameter": "viscous", "kind": "break", "onset": 54.9,
+               "onset_dated": True},
+              {"axis": "y", "parameter": "periodic", "kind": "wear", "onset": 54.44,
+               "onset_dated": True}]
+    out = _wear_from_baseline_end(alarms, "x", 54.3, 1.41, 0.7, 57.26)
+    assert out[0]["onset_dated"] is False and out[0]["onset_interval"] == [0.7, 54.44]
+    assert "slow rise" in out[0]["onset_note"] and out[0]["onset"] == 54.44
+    assert out[1:] == alarms[1:]
 
 
 @pytest.mark.slow
