@@ -227,6 +227,8 @@ class MachineState:
             # a baseline without it is not checked for it
             st.prof_j0, st.prof_sum, st.prof_n = d.get("profile", (0, np.zeros(0),
                                                                     np.zeros(0)))
+            st.pending = [(*x[:7], np.full(np.shape(x[0]), np.nan), x[7]) if len(x) == 8
+                          else x for x in st.pending]  # windows kept before calibration
             st.hist, st.base_n = d["hist"], d["base_n"]
             if st.hist is not None and "spread" not in st.hist:
                 st.hist["spread"] = np.full(st.hist["t"].shape, np.nan)

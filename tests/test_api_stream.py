@@ -170,6 +170,21 @@ def test_a_state_saved_before_the_speed_spread_loads_and_goes_on(recording) -> N
         st.ingest_samples(np.array(body["t"]), body["axes"])
     assert "speed_spread_low" not in old.operating_range
     assert "speed_spread_low" in st.operating_range
+    # ... also one saved while its baseline's windows were still kept for calibration
+    early = MachineState(config=config)
+    small = list(batches(samples, 500))
+    for body in small[:81]:  # to 40.5 s: the first windows wait for the 40-s baseline
+        early.ingest_samples(np.array(body["t"]), body["axes"])
+    d = pickle.loads(early.dump_stream())  # noqa: S301
+    assert d["pending"] and all(len(x) == 9 for x in d["pending"])
+    del d["profile"]
+    d["pending"] = [(*x[:7], x[8]) for x in d["pending"]]  # the layout before
+    early = MachineState.load(config, early.mode, pickle.dumps(d), early.dump_monitor(),
+                              early.t_last, early.n_samples)
+    for body in small[81:]:
+        early.ingest_samples(np.array(body["t"]), body["axes"])
+    assert {a: h["status"] for a, h in early.health({})["health"].items()} == {
+        "x": "healthy", "y": "break"}
     # the break recording's circle: no window is outside either range, same answer
     assert {a: h["status"] for a, h in old.health({})["health"].items()} == {
         a: h["status"] for a, h in st.health({})["health"].items()} == {
