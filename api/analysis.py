@@ -596,15 +596,20 @@ def _wear_from_baseline_end(alarms: list, axis: str, t_base: float, window: floa
                 or float(a["onset"]) > t_base + window):
             out.append(a)
             continue
-        onset = float(a["onset"])
-        out.append({**a, "onset_dated": False,
-                    "onset_interval": [min(t_first, onset), onset],
-                    "onset_note": (
-                        f"the wear's ramp starts where the baseline before the step (found "
-                        f"at about t = {t_step:.4g} s) ends: a slow rise that began inside "
-                        f"it does not trip its step test; its onset is not dated (before "
-                        f"t = {onset:.4g} s)")})
+        out.append(_not_dated(a, t_first, (
+            f"the wear's ramp starts where the baseline before the step (found at about "
+            f"t = {t_step:.4g} s) ends: a slow rise that began inside it does not trip "
+            f"its step test")))
     return out
+
+
+def _not_dated(alarm: Mapping, t_first: float, why: str) -> dict:
+    """A copy of `alarm` that says its onset is not dated: ``onset_dated`` False, the
+    ``onset_interval`` from `t_first` [s] (the recording's first window) to its
+    onset, and ``onset_note`` (`why`, then the bound)."""
+    onset = float(alarm["onset"])
+    return {**alarm, "onset_dated": False, "onset_interval": [min(t_first, onset), onset],
+            "onset_note": f"{why}; its onset is not dated (before t = {onset:.4g} s)"}
 
 
 def _undated_in_baseline(alarms: list, axis: str, hits: Mapping[str, Mapping],
@@ -622,17 +627,11 @@ def _undated_in_baseline(alarms: list, axis: str, hits: Mapping[str, Mapping],
         if hit is None or float(a.get("magnitude") or 0.0) * float(hit["change"]) <= 0:
             out.append(a)
             continue
-        a = dict(a)
-        onset = float(a["onset"])
-        a["onset_dated"] = False
-        a["onset_interval"] = [min(t_first, onset), onset]
-        a["onset_note"] = (
+        out.append(_not_dated(a, t_first, (
             f"the change began inside the baseline stretch (its trend test: "
             f"{a.get('parameter')} by {float(hit['change']):+.3g} at about "
             f"t = {float(hit['at']):.4g} s) and the stretch before it could not judge it: "
-            f"this alarm, after the baseline, dates it late; its onset is not dated "
-            f"(before t = {onset:.4g} s)")
-        out.append(a)
+            f"this alarm, after the baseline, dates it late")))
     return out
 
 

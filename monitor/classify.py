@@ -182,8 +182,8 @@ GAP_STARTS = 64
 
 def _ramp_starts(t: FloatArray, ks: np.ndarray) -> tuple[np.ndarray, FloatArray]:
     """Candidate ramp starts of :func:`fit_change`, in time order: (position in `ks`
-    of the first sample k the ramp reaches, start time tau [s]). Each candidate sample k starts
-    one at t_k; where t_k - t_(k-1) exceeds GAP_SPACINGS median spacings, starts
+    of the first sample k the ramp reaches, start time tau [s]). Each candidate sample
+    k starts one at t_k; where t_k - t_(k-1) exceeds GAP_SPACINGS median spacings, starts
     every spacing inside the gap are added (k the first sample after it), at most
     GAP_STARTS evenly spaced ones."""
     dt = np.diff(t)
@@ -202,10 +202,10 @@ def _ramp_starts(t: FloatArray, ks: np.ndarray) -> tuple[np.ndarray, FloatArray]
     j = np.arange(p_in.size) - np.repeat(np.cumsum(counts) - counts, counts) + 1
     tau_in = t[ks[p_in] - 1] + j * np.repeat(step, counts)
     keep = tau_in < t[ks[p_in]]
-    k_all = np.concatenate([pos, p_in[keep]])
+    pos_all = np.concatenate([pos, p_in[keep]])
     tau_all = np.concatenate([t[ks], tau_in[keep]])
     order = np.argsort(tau_all, kind="stable")
-    return k_all[order], tau_all[order]
+    return pos_all[order], tau_all[order]
 
 
 def _suffix(x: FloatArray) -> FloatArray:
@@ -305,7 +305,6 @@ def fit_change(
     dy = cw * yw
     s0, s1, s2 = _suffix(d2)[ks], _suffix(tt * d2)[ks], _suffix(tt * tt * d2)[ks]
     y0, y1 = _suffix(dy)[ks], _suffix(tt * dy)[ks]
-    tk = tt[ks]
     a00 = float(np.sum(d2))
     b0 = float(np.sum(dy))
     yy = float(yw @ yw)
