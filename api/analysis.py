@@ -359,9 +359,18 @@ def analyze(
                            tuple(cycle_info.get("parameters") or ()))
                        for a in health}
     if undecided and auto and config.window is None:
+        t_base = float(table.t_end[base_choice.n_rows - 1])
+
+        def grows(found: tuple | None) -> bool:
+            return found is not None and float(found[1].t_end[found[4].n_rows - 1]) > t_base
+
         longer = _cycle_reference(runs[0], table, choice, config, channels, base_choice,
                                   identify_again, longer=True)
-        if longer is not None and longer[4].n_rows > base_choice.n_rows:
+        if not grows(longer):
+            longer = _cycle_reference(runs[0], table, choice, config, channels,
+                                      base_choice, identify_again, longer=True,
+                                      one_cycle=True)
+        if grows(longer):
             l_runs, l_table, l_compared, l_choice, l_base, l_info = longer
             l_offsets = _place_runs(l_runs, l_choice.window, ordering)[1]
             l_judged = _judge(l_runs, l_table, l_compared, l_choice, l_base, l_info, config,
@@ -405,7 +414,8 @@ def analyze(
     if "before_step" in base_info:
         chosen["before_step"] = dict(base_info["before_step"])
     if cycle_info is not None:
-        chosen["cycle"] = {k: v for k, v in cycle_info.items() if k != "offsets"}
+        chosen["cycle"] = {k: v for k, v in cycle_info.items()
+                           if k not in ("offsets", "unseen")}
     chosen["monitor"]["stale_after"] = {"value": stale_after, "reason": (
         f"a quarter of the baseline stretch, at least twice its longest unexcited "
         f"stretch and {STALE_WINDOWS} windows: shorter stops (and the end of a file) "
@@ -463,12 +473,13 @@ def _judge(runs: Sequence[RunEstimates], table: EstimateTable, compared_table: E
             config.monitor.stale_after is None):
         used = replace(used, monitor=replace(config.monitor, stale_after=stale_after))
     compared_table = replace(compared_table, baseline=table.baseline)
-    health, alarms, trends, base_info, result, notes = _monitor(compared_table, runs, offsets,
-                                                               used, baseline_n, base_choice)
+    health, alarms, trends, base_info, result, notes = _monitor(
+        compared_table, runs, offsets, used, baseline_n, base_choice,
+        unseen=None if cycle_info is None else cycle_info.get("unseen"))
     health = trusted_health(health, result, channels, stale_after, base_choice,
                              compared_table, used, notes)
     if cycle_info is not None:
-        base_info["cycle"] = cycle_info
+        base_info["cycle"] = {k: v for k, v in cycle_info.items() if k != "unseen"}
         health = _reference_cycle_health(health, cycle_info, channels)
     health, alarms = _gate_on_model(health, alarms, choice.baseline_fits, source_kind, used)
     return Judgement(table, used, stale_after, health, alarms, trends, base_info, result,
@@ -1160,13 +1171,16 @@ def _baseline_rows(table: EstimateTable, runs: Sequence[RunEstimates], config: M
 def _cycle_reference(run: RunEstimates, table: EstimateTable, choice: WindowChoice,
                      config: MachineConfig, channels: Sequence[Channel],
                      base_choice: BaselineChoice, identify_again: Callable, *,
-                     longer: bool = False) -> tuple | None:
+                     longer: bool = False, one_cycle: bool = False) -> tuple | None:
     """Phase-by-phase comparison of a single recording whose motion repeats (api.cycle):
     the run identified again on a grid aligned with the cycle, its table, the table as
     the monitor compares it, the window and baseline choices, and the report's
     ``cycle`` section; None where the motion does not repeat or it does not pay.
     `longer`: the baseline may grow to hold the reference cycle, one more whole cycle
-    and the compared estimates, to at most half the recording (BASELINE_MAX_SHARE)."""
+    and the compared estimates, to at most half the recording (BASELINE_MAX_SHARE).
+    `one_cycle` (with `longer`, where two cycles do not fit): the reference cycle and
+    the compared estimates only, one every half window (api.cycle, "one cycle"); later
+    estimates are compared only at the phases the baseline compared."""
     coarse = motion_cycle(table)
     if coarse is None or run.speed_profile is None or not run.profile_period:
         return None
@@ -1174,7 +1188,12 @@ def _cycle_reference(run: RunEstimates, table: EstimateTable, choice: WindowChoi
     if found is None:
         return None
     step = choice.step or choice.window
-    grid = aligned_grid(found[0], config.filters.output_period(run.dt), choice.window, step,
+    wanted, least = step, BASELINE_SAMPLES
+    if one_cycle:
+        wanted = 0.5 * choice.window
+        least = math.ceil(BASELINE_SAMPLES * wanted / step)  # on the chosen grid
+    cycles = 1 if one_cycle or not longer else 2
+    grid = aligned_grid(found[0], config.filters.output_period(run.dt), choice.window, wanted,
                         run.t_last - run.t_first, uncertainty=found[1])
     if grid is None:
         return None
@@ -1186,8 +1205,8 @@ def _cycle_reference(run: RunEstimates, table: EstimateTable, choice: WindowChoi
             <= run.t_first + BASELINE_MAX_SHARE * (run.t_last - run.t_first))))
     if not same and reference_cycle(
             table.t_start, run.t_first, table.theta, table.std, table.excitation, found[0],
-            channels, config.monitor.excitation_threshold, BASELINE_SAMPLES,
-            n_min=base_choice.n_rows, n_max=n_max, cycles=2 if longer else 1,
+            channels, config.monitor.excitation_threshold, least,
+            n_min=base_choice.n_rows, n_max=n_max, cycles=cycles,
             gain=PRECHECK_GAIN) is None:
         return None  # not even roughly worth a second identification (module api.cycle)
     new_run = run if same else identify_again(grid.window,
@@ -1211,7 +1230,8 @@ def _cycle_reference(run: RunEstimates, table: EstimateTable, choice: WindowChoi
     ref = reference_cycle(new_table.t_start, new_run.t_first, new_table.theta, new_table.std,
                           new_table.excitation, grid.n_phases * grid.step, channels,
                           config.monitor.excitation_threshold, BASELINE_SAMPLES,
-                          n_min=new_base.n_rows, n_max=n_max, cycles=2 if longer else 1)
+                          n_min=new_base.n_rows, n_max=n_max, cycles=cycles,
+                          seen_only=one_cycle)
     if ref is None:
         return None
     compared = replace(new_table, theta=ref.theta, std=ref.std, excitation=ref.excitation)
@@ -1225,7 +1245,10 @@ def _cycle_reference(run: RunEstimates, table: EstimateTable, choice: WindowChoi
               f"estimate of {', '.join(ref.parameters)} is compared with the reference's "
               f"at its phase of the cycle, and the baseline is the reference and "
               f"{BASELINE_SAMPLES} compared estimates after it"
-              + (", and a second whole cycle (at most half the recording)" if longer else
+              + ("; two cycles do not fit in half the recording: one estimate every half "
+                 "window, and later estimates are compared only at the phases the baseline "
+                 "compared after the reference" if one_cycle else
+                 ", and a second whole cycle (at most half the recording)" if longer else
                  f" (at least {base_choice.reason.split(':')[0].split(';')[0]})"))
     base = BaselineChoice(n_rows=ref.n_rows, reason=reason, enough=not short,
                           n_valid=n_valid, needed=new_base.needed if short else None)
@@ -1234,7 +1257,9 @@ def _cycle_reference(run: RunEstimates, table: EstimateTable, choice: WindowChoi
             "n_phases": grid.n_phases, "drift": grid.drift, "t_reference_end": t_ref,
             "reference_estimates": ref.reference_rows,
             "parameters": {k: dict(v) for k, v in ref.parameters.items()},
-            "offsets": offsets, "reason": reason}
+            "offsets": offsets, "reason": reason, "one_cycle": one_cycle}
+    if ref.unseen is not None:
+        info["unseen"] = ref.unseen
     return [new_run], new_table, compared, new_choice, base, info
 
 
@@ -1336,8 +1361,11 @@ def _settings_chosen(config: MachineConfig, choice: WindowChoice, base: Baseline
 
 
 def _monitor(table: EstimateTable, runs: Sequence[RunEstimates], offsets: FloatArray,
-             config: MachineConfig, baseline_n: int, base_choice: BaselineChoice) -> tuple:
-    """Feed the estimates to the monitor; health, alarms (own time), trends, notes."""
+             config: MachineConfig, baseline_n: int, base_choice: BaselineChoice,
+             unseen: FloatArray | None = None) -> tuple:
+    """Feed the estimates to the monitor; health, alarms (own time), trends, notes.
+    `unseen` (n_rows, n_params): estimates at a phase of the cycle the baseline did not
+    compare (api.cycle, "one cycle"), not compared either."""
     labels = table.labels
     axes = runs[0].axis_names
     std = table.std
@@ -1347,6 +1375,10 @@ def _monitor(table: EstimateTable, runs: Sequence[RunEstimates], offsets: FloatA
     # estimates outside the operating range are not compared, but date a step among them
     outside, ranges = outside_operating_range(table, axes, baseline_n, excitation,
                                               config.monitor.excitation_threshold)
+    if unseen is not None:
+        outside = outside | unseen
+        ranges["unseen_phase_share"] = float(np.mean(unseen[baseline_n:].any(axis=1))) if (
+            table.n_rows > baseline_n) else 0.0
     variance = information_floor(np.where(bad, 0.0, std * std), table.excitation, bad,
                                   baseline_n, config.monitor.excitation_threshold)
     base_end_t = float(table.t_history[baseline_n - 1])

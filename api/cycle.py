@@ -44,6 +44,16 @@ reference must agree with it (:func:`reference_offset`): a mean phase-matched di
 of at least half the smallest change, and 3.3 of its standard errors, makes the axis
 ``not_enough_baseline`` (a change inside the reference cycle?).
 
+One cycle: where the default baseline cannot decide an axis and two cycles do not fit
+in half the recording (a 120-s recording of a 40-s cycle), the baseline is the
+reference cycle and the monitor's minimum of compared estimates after it, one estimate
+every half window. Its noise model then sees the reference's errors only at the phases
+those estimates hold; at the others the reference's own error would read as a change
+that comes back every cycle (a healthy 60-s circle, 20-s cycle, showed two such
+"breaks" 20 s apart). Later estimates are therefore compared only at the phases the
+baseline compared (``seen_only``); the others are set aside, and a change among them is
+dated from them (``monitor.classify.date_step_in_gap``).
+
 Not yet: the service (a configured ``[baseline] duration``) and histories of several
 runs compare as before.
 """
@@ -212,6 +222,9 @@ class CycleReference:
         Per compared channel key: ``scatter`` (robust scatter of x' over the baseline
         after the reference), ``plain_scatter`` (that of x) and ``level`` (the
         channel's value at the reference cycle's mean: what x' reads unchanged).
+    unseen : ndarray of bool, shape (n_rows, n_params), or None
+        With ``seen_only``: True where an estimate after the baseline is at a phase the
+        baseline did not compare (not compared; its value dates a change among them).
     """
 
     theta: FloatArray
@@ -220,6 +233,7 @@ class CycleReference:
     n_rows: int
     reference_rows: int
     parameters: dict
+    unseen: FloatArray | None = None
 
 
 def _scatter(x: FloatArray) -> float:
@@ -232,7 +246,8 @@ def _scatter(x: FloatArray) -> float:
 def reference_cycle(t_start: FloatArray, t_first: float, theta: FloatArray, std: FloatArray,
                     excitation: FloatArray, period: float, channels: Sequence[Channel],
                     threshold: float, least: int, n_min: int, n_max: int,
-                    cycles: int = 1, gain: float = CYCLE_GAIN) -> CycleReference | None:
+                    cycles: int = 1, gain: float = CYCLE_GAIN,
+                    seen_only: bool = False) -> CycleReference | None:
     """The table referenced phase by phase, or None where it does not pay (module doc).
 
     ``t_start`` (n_rows,) are the windows' first sample times [s], ``t_first`` [s] the
@@ -244,6 +259,9 @@ def reference_cycle(t_start: FloatArray, t_first: float, theta: FloatArray, std:
     the baseline is at least `n_min` rows and holds `cycles` whole cycles (the
     reference's own errors repeat every cycle: with 2, the monitor's noise model sees
     all of them). A channel is compared so where that cuts its scatter below `gain`.
+    `seen_only`: an estimate after the baseline is compared only at a phase that the
+    baseline compared after the reference (module doc, "one cycle"); the others are
+    marked ``unseen``.
     """
     n = theta.shape[0]
     t0 = np.asarray(t_start, dtype=float) - t_first
@@ -276,6 +294,7 @@ def reference_cycle(t_start: FloatArray, t_first: float, theta: FloatArray, std:
     plain = channel_values(channels, theta)
     chosen: dict[str, dict[str, float]] = {}
     n_rows = n_min
+    kept: dict[int, FloatArray] = {}
     for c, ch in enumerate(channels):
         cols = list(ch.sources)
         ref_ok = np.all(excited[r][:, cols], axis=1) & has_ref & ~in_ref
@@ -307,14 +326,24 @@ def reference_cycle(t_start: FloatArray, t_first: float, theta: FloatArray, std:
         level = float(channel_values(channels, at_mean[None])[0, c])
         chosen[ch.key] = {"scatter": s_new, "plain_scatter": s_old, "level": level}
         n_rows = max(n_rows, n_c)
+        kept[c] = ok
         for j, i in enumerate(cols):
             new_theta[:, i] = x[:, j]
             new_std[:, i] = np.sqrt(std[:, i] ** 2 + std[r, i] ** 2)
             new_exc[:, i] = np.where(ok, np.minimum(excitation[:, i], excitation[r, i]), 0.0)
     if not chosen:
         return None
+    unseen = None
+    if seen_only:
+        rows = np.arange(n)
+        unseen = np.zeros(theta.shape, dtype=bool)
+        for c, ok in kept.items():
+            seen = np.zeros(n_ref, dtype=bool)
+            seen[r[ok & (rows < n_rows)]] = True
+            for i in channels[c].sources:
+                unseen[:, i] |= (rows >= n_rows) & ~seen[r]
     return CycleReference(theta=new_theta, std=new_std, excitation=new_exc, n_rows=n_rows,
-                          reference_rows=n_ref, parameters=chosen)
+                          reference_rows=n_ref, parameters=chosen, unseen=unseen)
 
 
 def reference_offset(ref: CycleReference, channels: Sequence[Channel],

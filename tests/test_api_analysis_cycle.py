@@ -164,3 +164,44 @@ def test_a_fault_inside_the_longer_baseline_leaves_its_axis_undecided(tmp_path_f
     assert (report.health["x"]["status"], report.health["x"]["decided_by"]) == (
         "healthy", "longer_baseline")
     assert report.alarms == ()
+
+
+def test_one_cycle_compares_later_estimates_only_at_the_phases_its_baseline_compared():
+    chans = (Channel(axis="x", parameter="coulomb", sources=(0,)),)
+    t, theta, std, exc = _table(8, 15, bias=1.0, noise=0.05)
+    # the reference cycle (rows 0-14) and 5 compared estimates after it (phases 0-4)
+    seen = reference_cycle(t, 0.0, theta, std, exc, 7.5, chans, 0.05, 5, n_min=20,
+                           n_max=20, seen_only=True)
+    plain = reference_cycle(t, 0.0, theta, std, exc, 7.5, chans, 0.05, 5, n_min=20,
+                            n_max=20)
+    assert seen.n_rows == plain.n_rows == 20 and seen.reference_rows == 15
+    later = np.arange(20, t.size)
+    at_seen = later % 15 < 5
+    # the phases 5-14 are not compared (their values kept, for dating a change in them)
+    np.testing.assert_array_equal(seen.unseen[later, 0], ~at_seen)
+    assert not seen.unseen[:20].any() and plain.unseen is None
+    np.testing.assert_array_equal(seen.theta, plain.theta)
+    np.testing.assert_array_equal(seen.excitation, plain.excitation)
+
+
+@pytest.mark.slow
+def test_a_late_wear_is_found_from_one_cycle_where_two_do_not_fit_in_half_the_recording(
+        tmp_path_factory):
+    # a 120-s mix (40-s cycle), PD + feed-forward, whose x Coulomb friction wears by 70 %
+    # from 71.1 s: the default baseline (the first third) cannot resolve x, and two cycles
+    # (80 s) do not fit in half of it; the seed-2 set's recording 117 made alone (before
+    # the one-cycle baseline: not_enough_baseline)
+    path, truth = made_alone(tmp_path_factory, 2, 6, 117)
+    assert (truth["kind"], truth["axis"], truth["parameter"]) == ("wear", "x", "coulomb")
+    report = analyze([path], machine_config=machine_config_from_mapping(GEOMETRY),
+                     workers=1)
+    longer = report.chosen["longer_baseline"]
+    assert "one estimate every half window" in longer["reason"]
+    assert 40.0 < longer["t_end"] <= 60.0  # the reference cycle and 20 estimates
+    x = report.health["x"]
+    assert (x["status"], x["decided_by"]) == ("wear", "longer_baseline")
+    (alarm,) = report.alarms
+    assert (alarm["axis"], alarm["parameter"], alarm["kind"]) == ("x", "coulomb", "wear")
+    assert abs(alarm["onset"] - truth["onset"]) < 15.0  # measured: +0.9 s
+    # the end of the recording is at phases the baseline did not compare: y says so
+    assert "not compared" in report.health["y"]["reason"]
