@@ -376,6 +376,11 @@ def analyze(
             l_judged = _judge(l_runs, l_table, l_compared, l_choice, l_base, l_info, config,
                               channels, l_offsets, sources[0].kind)
             health, alarms = _decide_undecided(health, alarms, undecided, l_judged, l_info)
+            if l_info.get("one_cycle"):
+                alarms = _one_cycle_undated(
+                    alarms, [a for a in undecided if health[a].get("decided_by")],
+                    float(l_table.t_end[l_base.n_rows - 1]), l_choice.window,
+                    float(table.t_start[0]))
             trends = {a: (l_judged.trends.get(a, t) if health[a].get("decided_by") else t)
                       for a, t in trends.items()}
             axis_series.update({a: (l_judged.compared, l_judged.result,
@@ -621,6 +626,27 @@ def _not_dated(alarm: Mapping, t_first: float, why: str) -> dict:
     onset = float(alarm["onset"])
     return {**alarm, "onset_dated": False, "onset_interval": [min(t_first, onset), onset],
             "onset_note": f"{why}; its onset is not dated (before t = {onset:.4g} s)"}
+
+
+def _one_cycle_undated(alarms: list, axes: Sequence[str], t_base: float, window: float,
+                       t_first: float) -> list:
+    """The alarms of `axes` (decided from one cycle, api.cycle) whose onset interval
+    reaches back to that baseline's end (its last estimate at `t_base` [s], within one
+    `window`): after the reference cycle the baseline holds only the phases it compared,
+    so its offset test does not exclude a slow change that began inside the reference.
+    Such an alarm says its onset is not dated (as :func:`_undated_in_baseline`): a
+    120-s mix's viscous wear from 25.9 s was answered ``change`` with the interval
+    [50.5, 81.0] s."""
+    out = []
+    for a in alarms:
+        interval = a.get("onset_interval") or (a.get("onset"), a.get("onset"))
+        if a.get("axis") not in axes or float(interval[0]) > t_base + window:
+            out.append(a)
+            continue
+        out.append(_not_dated(a, t_first, (
+            "the change may have begun inside the baseline of one cycle, which compares "
+            "only some phases after its reference cycle")))
+    return out
 
 
 def _undated_in_baseline(alarms: list, axis: str, hits: Mapping[str, Mapping],

@@ -27,6 +27,7 @@ import pytest
 
 from api.analysis import (
     RESOLUTION_FACTOR,
+    _one_cycle_undated,
     _undated_in_baseline,
     _wear_from_baseline_end,
     analyze,
@@ -269,6 +270,23 @@ def test_a_wear_from_the_end_of_the_baseline_before_a_step_is_not_dated() -> Non
     out = _wear_from_baseline_end(alarms, "x", 54.3, 1.41, 0.7, 57.26)
     assert out[0]["onset_dated"] is False and out[0]["onset_interval"] == [0.7, 54.44]
     assert "slow rise" in out[0]["onset_note"] and out[0]["onset"] == 54.44
+    assert out[1:] == alarms[1:]
+
+
+def test_an_alarm_from_one_cycle_whose_onset_reaches_its_baseline_is_not_dated() -> None:
+    # the seed-10 set's recording 91 (a 120-s mix, x viscous wearing from 25.9 s, inside
+    # the reference cycle) was answered `change` with the interval [50.5, 81.0] s from
+    # a one-cycle baseline ending at 50.5 s; a later onset interval, or an axis the
+    # one-cycle baseline did not decide, keeps its date
+    alarms = [{"axis": "x", "parameter": "viscous", "kind": "change", "onset": 80.5,
+               "onset_interval": [50.5, 81.0], "onset_dated": True},
+              {"axis": "x", "parameter": "coulomb", "kind": "wear", "onset": 72.0,
+               "onset_interval": [71.0, 72.5], "onset_dated": True},
+              {"axis": "y", "parameter": "viscous", "kind": "break", "onset": 50.9,
+               "onset_interval": [50.5, 51.2], "onset_dated": True}]
+    out = _one_cycle_undated(alarms, ["x"], 50.49, 1.0, 0.27)
+    assert out[0]["onset_dated"] is False and out[0]["onset_interval"] == [0.27, 80.5]
+    assert "one cycle" in out[0]["onset_note"] and out[0]["onset"] == 80.5
     assert out[1:] == alarms[1:]
 
 
