@@ -95,7 +95,8 @@ class ParameterHealth:
         Why it is not calibrated.
     outside_range : bool
         Some estimates since `not_excited_since` were excited but not compared (the
-        caller's ``compared`` input: outside the operating range the baseline saw).
+        caller's ``compared`` input: outside the operating range the baseline saw, or
+        at a phase of the motion's cycle it did not compare, api.cycle).
     """
 
     parameter: str
@@ -266,19 +267,22 @@ class Health:
 
 def not_compared_reason(since: Mapping[str, float], outside: Iterable[str]) -> str:
     """Why parameters have no trusted estimate lately: "not excited: P since t = ..."
-    and, for those whose estimates were excited but outside the operating range the
-    baseline saw, "not compared (outside the operating range ...): P since t = ...".
+    and, for those whose estimates were excited but unlike the motion the baseline
+    compared (outside its operating range, or at a phase of the cycle it did not
+    compare), "not compared (excited, but ...): P since t = ...".
 
     >>> print(not_compared_reason({"coulomb": 12.0, "viscous": 14.5}, {"viscous"}))
     ... # doctest: +NORMALIZE_WHITESPACE
-    not excited: coulomb since t = 12 s; not compared (excited, but outside the
-    operating range the baseline saw): viscous since t = 14.5 s
+    not excited: coulomb since t = 12 s; not compared (excited, but unlike the motion
+    the baseline compared: outside its operating range, or at a phase of the cycle it
+    did not compare): viscous since t = 14.5 s
     """
     out = set(outside)
     parts = []
     for label, names in (("not excited", [k for k in since if k not in out]),
-                         ("not compared (excited, but outside the operating range the "
-                          "baseline saw)", [k for k in since if k in out])):
+                         ("not compared (excited, but unlike the motion the baseline "
+                          "compared: outside its operating range, or at a phase of the "
+                          "cycle it did not compare)", [k for k in since if k in out])):
         if names:
             parts.append(f"{label}: " + ", ".join(f"{k} since t = {since[k]:.6g} s"
                                                   for k in names))

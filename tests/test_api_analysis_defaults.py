@@ -466,7 +466,7 @@ def test_a_short_mix_is_not_judged_on_motion_its_baseline_never_held(tmp_path_fa
                      workers=1)
     assert report.alarms == ()
     y = report.health["y"]
-    assert y["status"] == "not_excited" and "outside the operating range" in y["reason"]
+    assert y["status"] == "not_excited" and "outside its operating range" in y["reason"]
     assert report.baseline["operating_range"]["spread_outside_share"] > 0.6  # measured 0.78
 
 

@@ -186,7 +186,9 @@ def test_health_says_not_compared_where_estimates_were_excited_but_set_aside(asi
         assert p["not_excited_since"] == pytest.approx(100.25)
         assert p["outside_range"] is aside
         if aside:
-            assert axis.reason == ("not compared (excited, but outside the operating range "
-                                   "the baseline saw): coulomb since t = 100.25 s")
+            assert axis.reason == ("not compared (excited, but unlike the motion the "
+                                   "baseline compared: outside its operating range, or at "
+                                   "a phase of the cycle it did not compare): coulomb "
+                                   "since t = 100.25 s")
         else:
             assert axis.reason == "not excited: coulomb since t = 100.25 s"
