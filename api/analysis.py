@@ -372,6 +372,7 @@ def analyze(
                                       one_cycle=True)
         if grows(longer):
             l_runs, l_table, l_compared, l_choice, l_base, l_info = longer
+            t_longer = float(l_table.t_end[l_base.n_rows - 1])
             l_offsets = _place_runs(l_runs, l_choice.window, ordering)[1]
             l_judged = _judge(l_runs, l_table, l_compared, l_choice, l_base, l_info, config,
                               channels, l_offsets, sources[0].kind)
@@ -379,8 +380,7 @@ def analyze(
             if l_info.get("one_cycle"):
                 alarms = _one_cycle_undated(
                     alarms, [a for a in undecided if health[a].get("decided_by")],
-                    float(l_table.t_end[l_base.n_rows - 1]), l_choice.window,
-                    float(table.t_start[0]))
+                    t_longer, l_choice.window, float(table.t_start[0]))
             trends = {a: (l_judged.trends.get(a, t) if health[a].get("decided_by") else t)
                       for a, t in trends.items()}
             axis_series.update({a: (l_judged.compared, l_judged.result,
@@ -391,7 +391,7 @@ def analyze(
                 "axes": sorted(a for a in undecided
                                if health[a].get("decided_by") == "longer_baseline"),
                 "n_estimates": l_base.n_rows,
-                "t_end": float(l_table.t_end[l_base.n_rows - 1]),
+                "t_end": t_longer,
                 "reason": l_base.reason}
     # axes whose default baseline holds a step that stayed: the baseline ends before it
     # (an alarm of a parameter that stepped there too: the change began inside the
@@ -541,6 +541,7 @@ def _before_the_step(stepped: Mapping[str, Mapping], health: dict, alarms: list,
     taken (AnalysisReport.axis_series)."""
     health, alarms, trends = dict(health), list(alarms), dict(trends)
     tried, series = {}, {}
+    t_first = float(table.t_start[0])
     for axis, hits in stepped.items():
         t_step = min(float(v["at"]) for v in hits.values())
         n_rows = int(np.count_nonzero(table.t_history <= t_step - choice.window))
@@ -549,13 +550,13 @@ def _before_the_step(stepped: Mapping[str, Mapping], health: dict, alarms: list,
         tried[axis] = entry
         if duration < 2.0 * choice.window:
             entry["reason"] = f"no healthy stretch before the step at t = {t_step:.4g} s"
-            alarms = _undated_in_baseline(alarms, axis, hits, float(table.t_start[0]))
+            alarms = _undated_in_baseline(alarms, axis, hits, t_first)
             continue
         try:
             again = analyze_again(duration)
         except ValueError as exc:  # too short to identify the baseline stretch, ...
             entry["reason"] = f"the stretch before the step could not be analysed: {exc}"
-            alarms = _undated_in_baseline(alarms, axis, hits, float(table.t_start[0]))
+            alarms = _undated_in_baseline(alarms, axis, hits, t_first)
             continue
         s_health, s_alarms = dict(again.health), list(again.alarms)
         entry["window"] = again.config.window
@@ -573,7 +574,7 @@ def _before_the_step(stepped: Mapping[str, Mapping], health: dict, alarms: list,
                 f"gives {h.get('status')}" if first is None else
                 f"alarms on {first.get('parameter')} {first.get('direction')}")
                 + ", not the step found inside the default baseline")
-            alarms = _undated_in_baseline(alarms, axis, hits, float(table.t_start[0]))
+            alarms = _undated_in_baseline(alarms, axis, hits, t_first)
             continue
         h = dict(h)
         h["decided_by"] = "before_step"
@@ -588,8 +589,7 @@ def _before_the_step(stepped: Mapping[str, Mapping], health: dict, alarms: list,
         alarms = [a for a in alarms if a.get("axis") != axis] + [
             a for a in s_alarms if a.get("axis") == axis]
         alarms = _wear_from_baseline_end(alarms, axis, float(again.baseline["t_end"]),
-                                         float(again.config.window),
-                                         float(table.t_start[0]), t_step)
+                                         float(again.config.window), t_first, t_step)
         trends[axis] = dict(again.trends).get(axis, trends.get(axis))
         series[axis] = (again.estimates, again.monitor_result, ())
         entry["taken"] = True
@@ -606,26 +606,31 @@ def _wear_from_baseline_end(alarms: list, axis: str, t_base: float, window: floa
     an alarm says its onset is not dated (as :func:`_undated_in_baseline`): a 180-s
     multi-sine's periodic wear from 29.9 s, judged from the 55 s before the step found
     at 57.3 s, was dated 54.4 s."""
+    why = (f"the wear's ramp starts where the baseline before the step (found at about "
+           f"t = {t_step:.4g} s) ends: a slow rise that began inside it does not trip its "
+           f"step test")
+    return _undate_where(alarms, t_first, lambda a: why if (
+        a.get("axis") == axis and str(a.get("kind")) == "wear"
+        and float(a["onset"]) <= t_base + window) else None)
+
+
+def _undate_where(alarms: list, t_first: float,
+                  why: Callable[[Mapping], str | None]) -> list:
+    """The alarms, each one for which `why` gives a reason replaced by a copy that says
+    its onset is not dated: ``onset_dated`` False, the ``onset_interval`` from `t_first`
+    [s] (the recording's first window) to its onset, and ``onset_note`` (the reason,
+    then the bound)."""
     out = []
     for a in alarms:
-        if (a.get("axis") != axis or str(a.get("kind")) != "wear"
-                or float(a["onset"]) > t_base + window):
+        reason = why(a)
+        if reason is None:
             out.append(a)
             continue
-        out.append(_not_dated(a, t_first, (
-            f"the wear's ramp starts where the baseline before the step (found at about "
-            f"t = {t_step:.4g} s) ends: a slow rise that began inside it does not trip "
-            f"its step test")))
+        onset = float(a["onset"])
+        out.append({**a, "onset_dated": False,
+                    "onset_interval": [min(t_first, onset), onset],
+                    "onset_note": f"{reason}; its onset is not dated (before t = {onset:.4g} s)"})
     return out
-
-
-def _not_dated(alarm: Mapping, t_first: float, why: str) -> dict:
-    """A copy of `alarm` that says its onset is not dated: ``onset_dated`` False, the
-    ``onset_interval`` from `t_first` [s] (the recording's first window) to its
-    onset, and ``onset_note`` (`why`, then the bound)."""
-    onset = float(alarm["onset"])
-    return {**alarm, "onset_dated": False, "onset_interval": [min(t_first, onset), onset],
-            "onset_note": f"{why}; its onset is not dated (before t = {onset:.4g} s)"}
 
 
 def _one_cycle_undated(alarms: list, axes: Sequence[str], t_base: float, window: float,
@@ -637,16 +642,14 @@ def _one_cycle_undated(alarms: list, axes: Sequence[str], t_base: float, window:
     Such an alarm says its onset is not dated (as :func:`_undated_in_baseline`): a
     120-s mix's viscous wear from 25.9 s was answered ``change`` with the interval
     [50.5, 81.0] s."""
-    out = []
-    for a in alarms:
+    def why(a: Mapping) -> str | None:
         interval = a.get("onset_interval") or (a.get("onset"), a.get("onset"))
         if a.get("axis") not in axes or float(interval[0]) > t_base + window:
-            out.append(a)
-            continue
-        out.append(_not_dated(a, t_first, (
-            "the change may have begun inside the baseline of one cycle, which compares "
-            "only some phases after its reference cycle")))
-    return out
+            return None
+        return ("the change may have begun inside the baseline of one cycle, which "
+                "compares only some phases after its reference cycle")
+
+    return _undate_where(alarms, t_first, why)
 
 
 def _undated_in_baseline(alarms: list, axis: str, hits: Mapping[str, Mapping],
@@ -658,18 +661,16 @@ def _undated_in_baseline(alarms: list, axis: str, hits: Mapping[str, Mapping],
     says its onset is not dated (``onset_dated`` False, ``onset_interval`` from the
     recording's first window, `t_first` [s], to the alarm's onset, ``onset_note``);
     axis, parameter, kind and magnitude stay as the monitor found them."""
-    out = []
-    for a in alarms:
+    def why(a: Mapping) -> str | None:
         hit = hits.get(str(a.get("parameter"))) if a.get("axis") == axis else None
         if hit is None or float(a.get("magnitude") or 0.0) * float(hit["change"]) <= 0:
-            out.append(a)
-            continue
-        out.append(_not_dated(a, t_first, (
-            f"the change began inside the baseline stretch (its trend test: "
-            f"{a.get('parameter')} by {float(hit['change']):+.3g} at about "
-            f"t = {float(hit['at']):.4g} s) and the stretch before it could not judge it: "
-            f"this alarm, after the baseline, dates it late")))
-    return out
+            return None
+        return (f"the change began inside the baseline stretch (its trend test: "
+                f"{a.get('parameter')} by {float(hit['change']):+.3g} at about "
+                f"t = {float(hit['at']):.4g} s) and the stretch before it could not judge "
+                f"it: this alarm, after the baseline, dates it late")
+
+    return _undate_where(alarms, t_first, why)
 
 
 #: A single recording shorter than 60 s has a default baseline shorter than this [s]

@@ -340,8 +340,9 @@ def reference_cycle(t_start: FloatArray, t_first: float, theta: FloatArray, std:
         for c, ok in kept.items():
             seen = np.zeros(n_ref, dtype=bool)
             seen[r[ok & (rows < n_rows)]] = True
+            later_unseen = (rows >= n_rows) & ~seen[r]
             for i in channels[c].sources:
-                unseen[:, i] |= (rows >= n_rows) & ~seen[r]
+                unseen[:, i] |= later_unseen
     return CycleReference(theta=new_theta, std=new_std, excitation=new_exc, n_rows=n_rows,
                           reference_rows=n_ref, parameters=chosen, unseen=unseen)
 
