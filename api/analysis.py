@@ -530,8 +530,12 @@ def _before_the_step(stepped: Mapping[str, Mapping], health: dict, alarms: list,
     baseline_change}, from :func:`baseline_steadiness`) judged again from the stretch
     before the step: the recording analysed again (`analyze_again(duration)`) as if the
     machine config said ``[baseline] duration`` = the time to a window before the first
-    estimate at the new level, with the window chosen for that stretch. The axis takes
-    that answer only where two tests agree: the shorter baseline calibrates, and its
+    estimate at the new level, with the window chosen for that stretch. Where that
+    stretch's own step test finds an earlier step of a parameter that stepped, in the
+    same direction, the change began earlier: the stretch before that one is tried, at
+    most EARLIER_STEPS times (``steps_found``: the steps passed over); a stretch that
+    still holds a step is not taken. The axis takes the answer only where two tests
+    agree: the shorter baseline calibrates, and its
     first alarm on the axis is of a parameter that stepped, in the step's direction;
     else the axis keeps its answer (``not_enough_baseline``, or the alarm that dated
     the step after the baseline) and the entry says why. A shorter baseline than
@@ -544,27 +548,46 @@ def _before_the_step(stepped: Mapping[str, Mapping], health: dict, alarms: list,
     t_first = float(table.t_start[0])
     for axis, hits in stepped.items():
         t_step = min(float(v["at"]) for v in hits.values())
-        n_rows = int(np.count_nonzero(table.t_history <= t_step - choice.window))
-        duration = float(table.t_end[n_rows - 1] - table.t_start[0]) if n_rows else 0.0
-        entry = {"t_step": t_step, "duration": duration, "taken": False}
+        entry = {"t_step": t_step, "taken": False}
         tried[axis] = entry
-        if duration < 2.0 * choice.window:
-            entry["reason"] = f"no healthy stretch before the step at t = {t_step:.4g} s"
+        reason, h = None, {}
+        for attempt in range(1 + EARLIER_STEPS):
+            n_rows = int(np.count_nonzero(table.t_history <= t_step - choice.window))
+            duration = float(table.t_end[n_rows - 1] - table.t_start[0]) if n_rows else 0.0
+            entry.update(t_step=t_step, duration=duration)
+            if duration < 2.0 * choice.window:
+                reason = f"no healthy stretch before the step at t = {t_step:.4g} s"
+                break
+            try:
+                again = analyze_again(duration)
+            except ValueError as exc:  # too short to identify the baseline stretch, ...
+                reason = f"the stretch before the step could not be analysed: {exc}"
+                break
+            s_health, s_alarms = dict(again.health), list(again.alarms)
+            entry["window"] = again.config.window
+            entry["n_estimates"] = int(np.count_nonzero(again.estimates.baseline))
+            if duration < SHORT_BASELINE:
+                s_health, s_alarms = _withhold_small_alarms(s_health, s_alarms, channels,
+                                                            config, duration)
+            h = s_health.get(axis) or {}
+            inner = h.get("baseline_change") or {}
+            if not inner:
+                break
+            # the stretch before the step holds a step too, of the parameter that stepped:
+            # the change began earlier; judged again from the stretch before that one
+            earlier = [float(v["at"]) for k, v in inner.items() if "at" in v and k in hits
+                       and float(v["change"]) * float(hits[k]["change"]) > 0]
+            reason = ("the baseline before the step is not steady either ("
+                      + ", ".join(f"{k} at about t = {v['at']:.4g} s" for k, v
+                                  in inner.items()) + ")")
+            if not earlier or min(earlier) >= t_step or attempt == EARLIER_STEPS:
+                break
+            entry.setdefault("steps_found", []).append(t_step)
+            t_step, reason = min(earlier), None
+        if reason is not None:
+            entry["reason"] = reason
             alarms = _undated_in_baseline(alarms, axis, hits, t_first)
             continue
-        try:
-            again = analyze_again(duration)
-        except ValueError as exc:  # too short to identify the baseline stretch, ...
-            entry["reason"] = f"the stretch before the step could not be analysed: {exc}"
-            alarms = _undated_in_baseline(alarms, axis, hits, t_first)
-            continue
-        s_health, s_alarms = dict(again.health), list(again.alarms)
-        entry["window"] = again.config.window
-        entry["n_estimates"] = int(np.count_nonzero(again.estimates.baseline))
-        if duration < SHORT_BASELINE:
-            s_health, s_alarms = _withhold_small_alarms(s_health, s_alarms, channels,
-                                                        config, duration)
-        h = s_health.get(axis) or {}
         first = _first_alarms(s_alarms).get(axis)
         agree = first is not None and first.get("parameter") in hits and (
             float(first.get("magnitude") or 0.0) * float(
@@ -677,6 +700,10 @@ def _undated_in_baseline(alarms: list, axis: str, hits: Mapping[str, Mapping],
 #: (the healthy stretch a 60-s recording gives, issue 7): it has seen little of its
 #: motion's slow variation (a 20-s speed swing, a 40-s mix of segments).
 SHORT_BASELINE = 20.0
+#: The stretch before a step found inside the default baseline is tried again at most
+#: this many times before an earlier step that its own step test finds
+#: (:func:`_before_the_step`).
+EARLIER_STEPS = 2
 
 
 def _withhold_small_alarms(health: dict, alarms: list, channels: Sequence[Channel],
@@ -1775,7 +1802,8 @@ def baseline_steadiness(result: object, chans: Sequence[tuple[int, Channel]], n_
     and outliers) and kappa = (1 + rho) / (1 - rho) for its lag-1 autocorrelation rho
     (the baseline's own long-run std cannot serve: the step inflates it). The largest
     |z_k| is significant at BASELINE_TEST_LEVEL with a Bonferroni correction over the
-    splits. A fault leaves everything after the baseline on the new level: with a, b
+    splits; the step is placed at the split, among the significant ones of that sign,
+    with the least absolute deviation about the two medians. A fault leaves everything after the baseline on the new level: with a, b
     the medians before and after the split and c the median after the baseline, flagged
     when |b - a| and |c - a| exceed the smallest change worth detecting, with the same
     sign, c and the baseline's own values after the split both lie within a third of
@@ -1823,8 +1851,11 @@ def baseline_steadiness(result: object, chans: Sequence[tuple[int, Channel]], n_
         mean_a = np.array([np.median(x[:kk]) for kk in k])
         mean_b = np.array([np.median(x[kk:]) for kk in k])
         best, best_z = None, 0.0
+        z_all = np.zeros(k.size)
+        sad = np.full(k.size, np.inf)
         for j, kk in enumerate(k):
-            resid = np.concatenate((x[:kk] - np.median(x[:kk]), x[kk:] - np.median(x[kk:])))
+            resid = np.concatenate((x[:kk] - mean_a[j], x[kk:] - mean_b[j]))
+            sad[j] = float(np.sum(np.abs(resid)))
             scale = 1.4826 * float(np.median(np.abs(resid)))
             if scale <= 0:
                 continue
@@ -1833,11 +1864,20 @@ def baseline_steadiness(result: object, chans: Sequence[tuple[int, Channel]], n_
             sd = MEDIAN_EFFICIENCY * scale * math.sqrt((1.0 + rho) / (1.0 - rho)
                                                        * (1.0 / kk + 1.0 / (n - kk)))
             z = (mean_b[j] - mean_a[j]) / sd
+            z_all[j] = z
             if abs(z) > abs(best_z):
                 best, best_z = j, z
         if best is None:
             continue
         z_crit = float(norm.ppf(1.0 - BASELINE_TEST_LEVEL / (2.0 * k.size)))
+        # the largest |z| tests; the least absolute deviation about the two medians (the
+        # Laplace likelihood's change point) locates: the standardised statistic is flat
+        # near the step where excited estimates are sparse, and its maximum may lie
+        # estimates after it (a 120-s mix's periodic break at 22.6 s, first seen at
+        # 22.75 s, was placed at 28.75 s)
+        same = np.nonzero((np.sign(z_all) == np.sign(best_z)) & (np.abs(z_all) > z_crit))[0]
+        if same.size:
+            best = int(same[np.argmin(sad[same])])
         a_, b_ = float(mean_a[best]), float(mean_b[best])
         delta = b_ - a_
         smallest = config.monitor.min_change_for(ch, result.baseline.channel(ch.key)
@@ -1859,7 +1899,7 @@ def baseline_steadiness(result: object, chans: Sequence[tuple[int, Channel]], n_
                       and abs(inside - b_) < abs(delta) / 3.0)
         if abs(best_z) > z_crit and abs(delta) > BASELINE_STEP_FACTOR * smallest and persistent:
             t_split = float(np.asarray(result.t)[idx[int(k[best])]])
-            out[ch.parameter] = {"change": delta, "z": float(best_z), "at": t_split,
+            out[ch.parameter] = {"change": delta, "z": float(z_all[best]), "at": t_split,
                                  "min_change": smallest, "after": after - a_}
     return out
 

@@ -140,16 +140,24 @@ def test_new_user_healthy_recording_is_healthy(recordings) -> None:
 
 @pytest.mark.slow
 def test_fault_inside_the_baseline_is_said_not_hidden(recordings) -> None:
+    # x's Coulomb friction up 50 % at 12 s, inside the default baseline (the first 20 s):
+    # the baseline's step test finds it, and the stretch before the step decides it
     r = analyze([recordings["early"]], workers=1)
-    assert r.alarms == ()
     x = r.health["x"]
-    assert x["status"] == "not_enough_baseline"
     change = x["baseline_change"]["coulomb"]
-    assert change["change"] > 2.0 and change["z"] > 5.0  # measured +4.0 N, z = 55
-    assert abs(change["at"] - EARLY) < 3.0  # measured 14.1 s (the split's median)
-    assert "not steady" in x["reason"] and x["baseline_needed"] > 0
-    # the 13.7 s before the step (dated 2 s late: they hold its start) do not decide
-    assert not r.chosen["before_step"]["x"]["taken"]
+    assert change["change"] > 2.0 and change["z"] > 5.0  # measured +3.9 N
+    # placed at the first estimate at the new level (measured 12.3 s; the largest |z|
+    # placed it at 14.1 s, and the 13.7 s before it held the step's start and did not
+    # decide: not_enough_baseline)
+    assert EARLY < change["at"] < EARLY + 1.0
+    step = r.chosen["before_step"]["x"]
+    assert step["taken"] and step["duration"] < EARLY  # measured 11.86 s
+    assert x["status"] == "break" and x["decided_by"] == "before_step"
+    assert "before the step found inside the default one" in x["reason"]
+    [alarm] = [a for a in r.alarms if a["axis"] == "x"]
+    assert (alarm["parameter"], alarm["kind"], alarm["direction"]) == ("coulomb", "break", "up")
+    assert abs(alarm["onset"] - EARLY) < 3.0  # measured 11.55 s
+    np.testing.assert_allclose(alarm["magnitude"], 4.0, rtol=0.25)
     # y is healthy and says not_enough_baseline, as on its healthy twin. Its Coulomb
     # estimate follows the speed's swing; with the correction for motion (monitor.motion,
     # viscous-y excitation as descriptor, fitted on 30 estimates) it moved by +0.67 N,
@@ -252,6 +260,87 @@ def test_an_alarm_after_a_baseline_that_holds_its_change_says_its_onset_is_not_d
                           "part": "drive"}, "N")
     assert any(line.strip().startswith("onset not dated: the change began inside")
                for line in lines)
+
+
+@pytest.mark.slow
+def test_a_break_in_a_dwell_of_the_baseline_is_dated_from_before_its_first_new_value(
+        tmp_path_factory) -> None:
+    # 120 s of the mix under PD + feed-forward, x's periodic amplitude up 79 % at 22.6 s,
+    # inside the default baseline (to 40 s) and in a stretch where few estimates are
+    # excited (the seed-13 set's recording 117): the step test placed the step at 28.75
+    # s, the stretch before it held the break, and the alarm was dated 4.9 s late
+    path, truth = made_alone(tmp_path_factory, 13, 6, 117)
+    assert (truth["axis"], truth["parameter"], truth["kind"]) == ("x", "periodic", "break")
+    report = analyze([path], machine_config=machine_config_from_mapping(GEOMETRY),
+                     workers=1)
+    step = report.chosen["before_step"]["x"]
+    assert step["taken"] and truth["onset"] < step["t_step"] < truth["onset"] + 1.0
+    assert step["duration"] < truth["onset"]
+    [alarm] = [a for a in report.alarms if a["axis"] == "x"]
+    assert (alarm["parameter"], alarm["kind"]) == ("periodic", "break")
+    assert abs(alarm["onset"] - truth["onset"]) < 3.0   # measured -1.6 s
+
+
+def _stepped_again(t_at: float | None, onset: float) -> object:
+    """What analyze says of the stretch before a step (the fields _before_the_step
+    reads): x's periodic amplitude broke up at `onset`, with a step inside that
+    stretch's own baseline at `t_at` (None: steady)."""
+    from types import SimpleNamespace
+
+    alarm = {"axis": "x", "parameter": "periodic", "kind": "break", "direction": "up",
+             "magnitude": 1.1, "onset": onset, "onset_interval": [onset - 0.5, onset],
+             "onset_dated": True}
+    inner = {} if t_at is None else {"baseline_change": {
+        "periodic": {"change": 1.15, "at": t_at, "z": 19.0}}}
+    return SimpleNamespace(
+        health={"x": {"status": "break", **inner}}, alarms=(alarm,),
+        config=SimpleNamespace(window=0.5), baseline={"t_end": onset - 2.0},
+        estimates=SimpleNamespace(baseline=np.ones(40, dtype=bool)), trends={},
+        monitor_result=None)
+
+
+@pytest.mark.parametrize("inner_steps", [[22.75, None], [22.75, 22.75], [22.75, 15.0, 10.0]])
+def test_a_stretch_before_the_step_that_holds_a_step_too_is_judged_before_that_one(
+        inner_steps) -> None:
+    # the stretch before the step found at 28.75 s holds a step of the same parameter
+    # at 22.75 s (the default baseline's step test placed the step late): judged again
+    # from the stretch before 22.75 s. Where that one holds a step at the same time, or
+    # each of the 1 + EARLIER_STEPS stretches tried holds an earlier one, the axis keeps
+    # its alarm with the onset not dated
+    from types import SimpleNamespace
+
+    from api.analysis import EARLIER_STEPS, _before_the_step
+    from api.machine_config import MachineConfig
+
+    assert EARLIER_STEPS == 2
+    t = 0.75 + 0.5 * np.arange(200)
+    table = SimpleNamespace(t_start=t - 0.5, t_end=t + 0.5, t_history=t)
+    hits = {"periodic": {"change": 1.1, "at": 28.75, "z": 20.0}}
+    asked: list[float] = []
+
+    def again(duration: float) -> object:
+        asked.append(duration)
+        return _stepped_again(inner_steps[len(asked) - 1], 22.9)
+
+    base_info: dict = {}
+    late = {"axis": "x", "parameter": "periodic", "kind": "break", "direction": "up",
+            "magnitude": 1.1, "onset": 40.5, "onset_dated": True}
+    health, alarms, _, series = _before_the_step(
+        {"x": hits}, {"x": {"status": "break"}}, [late], {}, base_info, table,
+        SimpleNamespace(window=0.5), MachineConfig(), (), again)
+    entry = base_info["before_step"]["x"]
+    assert len(asked) == len(inner_steps) and 27.0 < asked[0] < 28.75
+    assert 21.0 < asked[1] < 22.75 and asked[2:] in ([], [14.5])
+    assert entry["t_step"] == (15.0 if len(asked) == 3 else 22.75)
+    assert entry["steps_found"] == [28.75, 22.75][:len(asked) - 1]
+    [out] = alarms
+    if inner_steps[-1] is None:
+        assert entry["taken"] and health["x"]["decided_by"] == "before_step"
+        assert out["onset"] == 22.9 and out["onset_dated"] is True and "x" in series
+    else:
+        assert not entry["taken"] and "not steady either" in entry["reason"]
+        assert out["onset"] == 40.5 and out["onset_dated"] is False and series == {}
+        assert health["x"] == {"status": "break"}
 
 
 def test_a_wear_from_the_end_of_the_baseline_before_a_step_is_not_dated() -> None:
@@ -368,6 +457,37 @@ def test_information_floor_raises_only_variances_below_their_information() -> No
     # v_ref: min(2.0, 1.5, 1.62) = 1.5; 0.5 for the second column
     np.testing.assert_allclose(out[:, 0], [2.0, 1.5, 1.8, 1.5 / 0.07, 75.0])
     np.testing.assert_allclose(out[:, 1], [1.0, 1.0, 1.0, 1.0, 1.0])  # none below 0.5 / 0.5
+
+
+def test_baseline_step_is_placed_where_the_new_level_begins() -> None:
+    """The step test places a step inside the baseline at the split with the least
+    absolute deviation about the two medians, not at the largest |z|: where excited
+    estimates are sparse after a break (a dwell), |z| is flat over the sparse stretch
+    and its maximum fell estimates after the first one at the new level (26.25 s or
+    26.75 s here, for a break at 22.6 s first seen at 22.75 s; a 120-s mix's periodic
+    break was placed 6 s late and dated 4.9 s late from the stretch before it)."""
+    from types import SimpleNamespace
+
+    from api.analysis import baseline_steadiness
+    from api.machine_config import MachineConfig
+    from monitor.channels import Channel
+
+    t = 0.75 + 0.5 * np.arange(240)                  # an estimate every 0.5 s to 120 s
+    sparse = [19.25, 22.75, 26.25, 26.75, 28.75, 29.25, 30.75, 31.25, 33.25, 36.25, 38.25]
+    valid = (t < 16.0) | (t > 40.0) | np.isin(np.round(t, 2), sparse)
+    ch = Channel(axis="x", parameter="periodic", sources=(3, 4))
+    reference = SimpleNamespace(reference=SimpleNamespace(mean=1.5))
+    at = []
+    for seed in range(10):
+        x = np.where(t < 22.6, 1.5, 2.6) + np.random.default_rng(seed).normal(0, 0.1, t.size)
+        x[np.round(t, 2) == 26.75] = 1.9               # one estimate near the old level
+        result = SimpleNamespace(
+            baseline=SimpleNamespace(keys=("periodic_x",), channel=lambda k: reference),
+            valid=valid[:, None], value=x[:, None], t=t)
+        found = baseline_steadiness(result, [(0, ch)], 80, MachineConfig())
+        assert set(found) == {"periodic"} and found["periodic"]["change"] > 0.9
+        at.append(found["periodic"]["at"])
+    assert at == [22.75] * 10
 
 
 def test_operating_range_sets_aside_estimates_excited_less_than_the_baseline_saw() -> None:
