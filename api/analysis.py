@@ -1803,8 +1803,9 @@ def baseline_steadiness(result: object, chans: Sequence[tuple[int, Channel]], n_
     (the baseline's own long-run std cannot serve: the step inflates it). The largest
     |z_k| is significant at BASELINE_TEST_LEVEL with a Bonferroni correction over the
     splits; the step is placed at the split, among the significant ones of that sign,
-    with the least absolute deviation about the two medians. A fault leaves everything after the baseline on the new level: with a, b
-    the medians before and after the split and c the median after the baseline, flagged
+    with the least absolute deviation about the two medians. A fault leaves everything
+    after the baseline on the new level: with a, b the medians before and after the
+    split and c the median after the baseline, flagged
     when |b - a| and |c - a| exceed the smallest change worth detecting, with the same
     sign, c and the baseline's own values after the split both lie within a third of
     |b - a| of b (the step happened inside the baseline, not after it), and |b - a|
