@@ -20,3 +20,14 @@ def made_alone(tmp_path_factory, seed: int, per_group: int, index: int, **kwargs
     path = tmp_path_factory.mktemp(f"set{seed}_{index}") / "recording.parquet"
     write_recording(samples, path)
     return path, truth
+
+
+def analyzed_alone(tmp_path_factory, seed: int, per_group: int, index: int, **kwargs):
+    """:func:`made_alone`'s recording analysed at analyze's defaults with the test set's
+    machine config (GEOMETRY), as the campaign does: (report, truth)."""
+    from api.analysis import analyze
+    from api.machine_config import machine_config_from_mapping
+
+    path, truth = made_alone(tmp_path_factory, seed, per_group, index, **kwargs)
+    return analyze([path], machine_config=machine_config_from_mapping(GEOMETRY),
+                   workers=1), truth

@@ -12,7 +12,7 @@ from api.testset import generate_recording, recording_set
 from monitor import MonitorSettings
 from monitor.channels import Channel
 from plant.recording import write_recording
-from tests._testset_cases import GEOMETRY, made_alone
+from tests._testset_cases import GEOMETRY, analyzed_alone, made_alone
 
 
 def _moves(period: float, t: np.ndarray) -> np.ndarray:
@@ -154,10 +154,8 @@ def test_an_axis_the_default_baseline_cannot_decide_is_decided_from_two_cycles(
 def test_a_fault_inside_the_longer_baseline_leaves_its_axis_undecided(tmp_path_factory):
     # a 180-s mix (40-s cycle) whose y viscous friction drops 28 % at 31.8 s, inside the
     # longer baseline of two cycles (80 s): the seed-0 set's tuning recording 44 made alone
-    path, truth = made_alone(tmp_path_factory, 0, 12, 44)
+    report, truth = analyzed_alone(tmp_path_factory, 0, 12, 44)
     assert (truth["axis"], truth["parameter"]) == ("y", "viscous")
-    report = analyze([path], machine_config=machine_config_from_mapping(GEOMETRY),
-                     workers=1)
     assert report.chosen["longer_baseline"]["t_end"] > truth["onset"]
     assert report.health["y"]["status"] == "not_enough_baseline"
     assert report.health["y"].get("decided_by") is None
@@ -191,10 +189,8 @@ def test_a_late_wear_is_found_from_one_cycle_where_two_do_not_fit_in_half_the_re
     # from 71.1 s: the default baseline (the first third) cannot resolve x, and two cycles
     # (80 s) do not fit in half of it; the seed-2 set's recording 117 made alone (before
     # the one-cycle baseline: not_enough_baseline)
-    path, truth = made_alone(tmp_path_factory, 2, 6, 117)
+    report, truth = analyzed_alone(tmp_path_factory, 2, 6, 117)
     assert (truth["kind"], truth["axis"], truth["parameter"]) == ("wear", "x", "coulomb")
-    report = analyze([path], machine_config=machine_config_from_mapping(GEOMETRY),
-                     workers=1)
     longer = report.chosen["longer_baseline"]
     assert "one estimate every half window" in longer["reason"]
     assert 40.0 < longer["t_end"] <= 60.0  # the reference cycle and 20 estimates

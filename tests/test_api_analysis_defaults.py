@@ -33,9 +33,8 @@ from api.analysis import (
     analyze,
 )
 from api.cli_analyze import _alarm_lines, summary_text
-from api.machine_config import machine_config_from_mapping
 from plant.recording import Samples, write_recording
-from tests._testset_cases import GEOMETRY, made_alone
+from tests._testset_cases import analyzed_alone
 
 ONSET = 31.0  # [s]
 EARLY = 12.0  # [s], inside the baseline
@@ -174,10 +173,8 @@ def test_a_break_inside_the_default_baseline_is_found_from_the_stretch_before_it
     # 90 s of point-to-point moves under PD + feed-forward at 500 Hz, x's periodic
     # amplitude up 105 % at 25.6 s, inside the default baseline (the first third, to
     # 31 s): the seed-5 set's recording 34 made alone
-    path, truth = made_alone(tmp_path_factory, 5, 6, 34)
+    report, truth = analyzed_alone(tmp_path_factory, 5, 6, 34)
     assert (truth["kind"], truth["axis"], truth["parameter"]) == ("break", "x", "periodic")
-    report = analyze([path], machine_config=machine_config_from_mapping(GEOMETRY),
-                     workers=1)
     assert report.chosen["baseline"]["t_end"] > truth["onset"]
     step = report.chosen["before_step"]["x"]
     assert step["taken"] and abs(step["t_step"] - truth["onset"]) < 2.0  # measured 25.0 s
@@ -202,9 +199,7 @@ def test_an_alarm_after_a_step_inside_the_baseline_is_dated_from_before_the_step
     # 53 % at 31.6 s, inside the default baseline (to 36.9 s): in the set, the alarm
     # raised after the baseline dated the break at 34.65 s, 3.1 s late, and the stretch
     # before the step at 31.0 s (the seed-5 set's recording 106)
-    path, truth = made_alone(tmp_path_factory, 5, 6, 106)
-    report = analyze([path], machine_config=machine_config_from_mapping(GEOMETRY),
-                     workers=1)
+    report, truth = analyzed_alone(tmp_path_factory, 5, 6, 106)
     assert report.chosen["baseline"]["t_end"] > truth["onset"] + 3.0
     x = report.health["x"]
     assert x["decided_by"] == "before_step"
@@ -223,10 +218,8 @@ def test_a_step_the_stretch_before_it_does_not_confirm_leaves_the_axis_undecided
     # 60 s of point-to-point moves under PID + feed-forward, 500 Hz, no q_ref; y's
     # viscous friction up 48 % at 21.8 s, 20 s before the default baseline's end: the
     # 19.5 s before the step do not resolve it (the seed-5 set's recording 79)
-    path, truth = made_alone(tmp_path_factory, 5, 6, 79)
+    report, truth = analyzed_alone(tmp_path_factory, 5, 6, 79)
     assert (truth["axis"], truth["parameter"]) == ("y", "viscous")
-    report = analyze([path], machine_config=machine_config_from_mapping(GEOMETRY),
-                     workers=1)
     step = report.chosen["before_step"]["y"]
     assert not step["taken"] and "not the step found" in step["reason"]
     y = report.health["y"]
@@ -269,10 +262,8 @@ def test_a_break_in_a_dwell_of_the_baseline_is_dated_from_before_its_first_new_v
     # inside the default baseline (to 40 s) and in a stretch where few estimates are
     # excited (the seed-13 set's recording 117): the step test placed the step at 28.75
     # s, the stretch before it held the break, and the alarm was dated 4.9 s late
-    path, truth = made_alone(tmp_path_factory, 13, 6, 117)
+    report, truth = analyzed_alone(tmp_path_factory, 13, 6, 117)
     assert (truth["axis"], truth["parameter"], truth["kind"]) == ("x", "periodic", "break")
-    report = analyze([path], machine_config=machine_config_from_mapping(GEOMETRY),
-                     workers=1)
     step = report.chosen["before_step"]["x"]
     assert step["taken"] and truth["onset"] < step["t_step"] < truth["onset"] + 1.0
     assert step["duration"] < truth["onset"]
@@ -558,10 +549,8 @@ def test_a_baseline_of_one_speed_swing_learns_how_the_estimate_follows_the_motio
     # the correction on all five descriptors (60 estimates), not for one: corrected by
     # the viscous excitation (monitor.motion), the alarm comes 0.4 s after the onset,
     # of the right size (the seed-7 set's recording 101)
-    path, truth = made_alone(tmp_path_factory, 7, 6, 101)
+    report, truth = analyzed_alone(tmp_path_factory, 7, 6, 101)
     assert (truth["kind"], truth["axis"], truth["parameter"]) == ("break", "x", "viscous")
-    report = analyze([path], machine_config=machine_config_from_mapping(GEOMETRY),
-                     workers=1)
     assert "viscous_x" in report.baseline["motion_corrected"]
     [alarm] = report.alarms
     assert (alarm["axis"], alarm["parameter"], alarm["kind"]) == ("x", "viscous", "break")
@@ -580,10 +569,8 @@ def test_a_short_mix_is_not_judged_on_motion_its_baseline_never_held(tmp_path_fa
     # and read as wear of the periodic amplitude from 15.5 s (the segment change), a
     # wrong alarm. Their speed varies unlike the circle's (spread 0.35-2.3 against
     # 0.01-0.05): not compared, and the axis says so (the mix-only set of seed 11, #59)
-    path, truth = made_alone(tmp_path_factory, 11, 12, 59, trajectories=("mixed",))
+    report, truth = analyzed_alone(tmp_path_factory, 11, 12, 59, trajectories=("mixed",))
     assert (truth["kind"], truth["axis"], truth["parameter"]) == ("break", "y", "periodic")
-    report = analyze([path], machine_config=machine_config_from_mapping(GEOMETRY),
-                     workers=1)
     assert report.alarms == ()
     y = report.health["y"]
     assert y["status"] == "not_excited" and "outside its operating range" in y["reason"]
