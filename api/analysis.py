@@ -604,6 +604,9 @@ def _before_the_step(stepped: Mapping[str, Mapping], health: dict, alarms: list,
         h["baseline_change"] = dict(hits)
         steps = ", ".join(f"{k} by {v['change']:+.3g} at about t = {v['at']:.4g} s"
                           for k, v in hits.items())
+        if entry.get("steps_found"):
+            steps += (f"; the stretch before it held an earlier step, at about "
+                      f"t = {t_step:.4g} s")
         why = (f"decided with the baseline before the step found inside the default one "
                f"({steps}; [baseline] duration = {duration:.4g} s, window "
                f"{again.config.window:.3g} s)")

@@ -328,6 +328,7 @@ def test_a_stretch_before_the_step_that_holds_a_step_too_is_judged_before_that_o
     if inner_steps[-1] is None:
         assert entry["taken"] and health["x"]["decided_by"] == "before_step"
         assert out["onset"] == 22.9 and out["onset_dated"] is True and "x" in series
+        assert "held an earlier step, at about t = 22.75 s" in health["x"]["reason"]
     else:
         assert not entry["taken"] and "not steady either" in entry["reason"]
         assert out["onset"] == 40.5 and out["onset_dated"] is False and series == {}
