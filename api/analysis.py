@@ -535,10 +535,10 @@ def _before_the_step(stepped: Mapping[str, Mapping], health: dict, alarms: list,
     same direction, the change began earlier: the stretch before that one is tried, at
     most EARLIER_STEPS times (``steps_found``: the steps passed over); a stretch that
     still holds a step is not taken. The axis takes the answer only where two tests
-    agree: the shorter baseline calibrates, and its
-    first alarm on the axis is of a parameter that stepped, in the step's direction;
-    else the axis keeps its answer (``not_enough_baseline``, or the alarm that dated
-    the step after the baseline) and the entry says why. A shorter baseline than
+    agree: the shorter baseline calibrates, and its first alarm on the axis is of a
+    parameter that stepped, in the step's direction; else the axis keeps its answer
+    (``not_enough_baseline``, or the alarm that dated the step after the baseline) and
+    the entry says why. A shorter baseline than
     SHORT_BASELINE needs BASELINE_STEP_FACTOR smallest changes for an alarm
     (:func:`_withhold_small_alarms`). ``base_info["before_step"]`` records what was
     tried per axis; the last item is {axis: (table, monitor result, ())} of the axes
