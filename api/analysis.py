@@ -538,11 +538,10 @@ def _before_the_step(stepped: Mapping[str, Mapping], health: dict, alarms: list,
     agree: the shorter baseline calibrates, and its first alarm on the axis is of a
     parameter that stepped, in the step's direction; else the axis keeps its answer
     (``not_enough_baseline``, or the alarm that dated the step after the baseline) and
-    the entry says why. A shorter baseline than
-    SHORT_BASELINE needs BASELINE_STEP_FACTOR smallest changes for an alarm
-    (:func:`_withhold_small_alarms`). ``base_info["before_step"]`` records what was
-    tried per axis; the last item is {axis: (table, monitor result, ())} of the axes
-    taken (AnalysisReport.axis_series)."""
+    the entry says why. A shorter baseline than SHORT_BASELINE needs
+    BASELINE_STEP_FACTOR smallest changes for an alarm (:func:`_withhold_small_alarms`).
+    ``base_info["before_step"]`` records what was tried per axis; the last item is
+    {axis: (table, monitor result, ())} of the axes taken (AnalysisReport.axis_series)."""
     health, alarms, trends = dict(health), list(alarms), dict(trends)
     tried, series = {}, {}
     t_first = float(table.t_start[0])
@@ -550,10 +549,10 @@ def _before_the_step(stepped: Mapping[str, Mapping], health: dict, alarms: list,
         t_step = min(float(v["at"]) for v in hits.values())
         entry = {"t_step": t_step, "taken": False}
         tried[axis] = entry
-        reason, h = None, {}
+        reason = None
         for attempt in range(1 + EARLIER_STEPS):
             n_rows = int(np.count_nonzero(table.t_history <= t_step - choice.window))
-            duration = float(table.t_end[n_rows - 1] - table.t_start[0]) if n_rows else 0.0
+            duration = float(table.t_end[n_rows - 1] - t_first) if n_rows else 0.0
             entry.update(t_step=t_step, duration=duration)
             if duration < 2.0 * choice.window:
                 reason = f"no healthy stretch before the step at t = {t_step:.4g} s"
@@ -1808,14 +1807,13 @@ def baseline_steadiness(result: object, chans: Sequence[tuple[int, Channel]], n_
     splits; the step is placed at the split, among the significant ones of that sign,
     with the least absolute deviation about the two medians. A fault leaves everything
     after the baseline on the new level: with a, b the medians before and after the
-    split and c the median after the baseline, flagged
-    when |b - a| and |c - a| exceed the smallest change worth detecting, with the same
-    sign, c and the baseline's own values after the split both lie within a third of
-    |b - a| of b (the step happened inside the baseline, not after it), and |b - a|
-    exceeds BASELINE_STEP_FACTOR times the smallest change. A slow healthy variation of the
-    motion (a speed swing) also splits the baseline, but c, over the rest of the
-    recording, then lies between a and b. The monitor cannot see such a change: it is
-    calibrated on it.
+    split and c the median after the baseline, flagged when |b - a| and |c - a| exceed
+    the smallest change worth detecting, with the same sign, c and the baseline's own
+    values after the split both lie within a third of |b - a| of b (the step happened
+    inside the baseline, not after it), and |b - a| exceeds BASELINE_STEP_FACTOR times
+    the smallest change. A slow healthy variation of the motion (a speed swing) also
+    splits the baseline, but c, over the rest of the recording, then lies between a and
+    b. The monitor cannot see such a change: it is calibrated on it.
 
     Like with like (``speed``: the RMS speed of each estimate, as the operating-range
     gating reads it): c is the mean of the values after the baseline at the speeds seen
