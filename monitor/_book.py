@@ -55,6 +55,55 @@ class Window:
     aside_w: FloatArray = field(default_factory=lambda: np.zeros(0))   # relative variance
 
 
+#: A step that the compared samples place between two of them with no set-aside
+#: sample in between is dated over the nearest set-aside stretch too, across at most
+#: this many compared samples (:func:`_dating_span`).
+DATING_REACH = 2
+
+
+def _dating_span(t: FloatArray, aside_t: FloatArray, k: int) -> tuple[int, int]:
+    """Indices (j0, j1) of the compared samples bounding the stretch in which a step
+    fitted between compared samples k-1 and k is dated (:meth:`AlarmBook._with_gap`,
+    where the fit is a break; a ramp's fit keeps the gap (k-1, k)).
+
+    Where set-aside samples lie between t[k-1] and t[k], that gap: (k-1, k). Where none
+    do, the compared samples next to the step are the first after (or the last before)
+    a stretch of motion the baseline never held: a window at the hand-over of two
+    motions holds some of each, and its estimate is biased part of the way, so one of
+    them decides on which side of the stretch the step falls. The span then reaches
+    across at most DATING_REACH compared samples to the nearest gap holding set-aside
+    samples, on each side, and the samples inside it date the step together (the
+    compared ones without the set-aside ones' common bias). On a 60-s mix whose 11-s
+    baseline held only the circle, a Coulomb break in the multi-sine segment was dated
+    at the circle's return, 14.6 s late, for one compared estimate at the hand-over
+    between them; across it, 0.1 s late.
+
+    >>> import numpy as np
+    >>> t = np.array([10.0, 25.0, 40.0, 41.0, 42.0])
+    >>> _dating_span(t, np.array([30.0, 35.0]), 2)     # the stretch holds the step
+    (1, 2)
+    >>> _dating_span(t, np.array([30.0, 35.0]), 3)     # one compared sample (40) across
+    (1, 3)
+    >>> _dating_span(t, np.array([5.0]), 4)            # no set-aside stretch within reach
+    (3, 4)
+    """
+    def holds(i: int) -> bool:
+        return bool(np.any((aside_t > t[i]) & (aside_t < t[i + 1])))
+
+    if holds(k - 1):
+        return k - 1, k
+    j0, j1 = k - 1, k
+    for i in range(k - 2, max(-1, k - 2 - DATING_REACH), -1):
+        if holds(i):
+            j0 = i
+            break
+    for i in range(k, min(t.size - 1, k + DATING_REACH + 1)):
+        if holds(i):
+            j1 = i + 1
+            break
+    return j0, j1
+
+
 def direction_name(direction: int) -> str:
     """'up' for +1, 'down' for -1."""
     return "up" if direction > 0 else "down"
@@ -406,12 +455,29 @@ class AlarmBook:
         if not window.aside_t.size or not 0 < k < window.t.size:
             return fit, None, lam, (math.nan, math.nan)
         late = window.aside_t >= baseline.t_end
-        gap = (float(window.t[k - 1]), float(window.t[k]), window.aside_t[late],
-               window.aside_x[late],
-               window.aside_w[late] * baseline.reference.long_run_std ** 2)
+        aside_t, aside_x = window.aside_t[late], window.aside_x[late]
+        aside_v = window.aside_w[late] * baseline.reference.long_run_std ** 2
+        # a ramp is not dated by the step's place (its own span is the stretch's)
+        j0, j1 = (_dating_span(window.t, aside_t, k) if fit.kind is FaultKind.BREAK
+                  else (k - 1, k))
+        unbiased = np.zeros(aside_t.size, dtype=bool)
+        if j1 - j0 > 1:
+            # the compared samples inside the span date the step with the set-aside
+            # ones, without their common bias
+            inner = slice(j0 + 1, j1)
+            aside_t = np.concatenate((aside_t, window.t[inner]))
+            order = np.argsort(aside_t, kind="stable")
+            aside_t = aside_t[order]
+            aside_x = np.concatenate((aside_x, window.x[inner]))[order]
+            aside_v = np.concatenate(
+                (aside_v, window.w[inner] * baseline.reference.long_run_std ** 2))[order]
+            unbiased = np.concatenate((unbiased, np.ones(j1 - j0 - 1, dtype=bool)))[order]
+        gap = (float(window.t[j0]), float(window.t[j1]), aside_t, aside_x, aside_v)
         conf = self.settings.confidence
-        step = date_step_in_gap(*gap, fit.step_before, fit.step_after, confidence=conf)
-        ramp = None if step is None else date_ramp_in_gap(*gap, fit, confidence=conf)
+        step = date_step_in_gap(*gap, fit.step_before, fit.step_after, confidence=conf,
+                                unbiased=unbiased)
+        ramp = None if step is None else date_ramp_in_gap(*gap, fit, confidence=conf,
+                                                          unbiased=unbiased)
         if step is None or ramp is None:
             return fit, None, lam, (math.nan, math.nan)
         lam += ramp.rss - step.rss

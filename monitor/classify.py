@@ -416,10 +416,16 @@ class GapDating(NamedTuple):
 
 
 def _aside_in(t_before: float, t_after: float, aside_t: FloatArray, aside_x: FloatArray,
-              aside_var: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+              aside_var: FloatArray, unbiased: FloatArray | None
+              ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The samples strictly inside the stretch: times, values, the weights of those
+    sharing the common bias and of the unbiased ones (each zero for the other kind)."""
     keep = (aside_t > t_before) & (aside_t < t_after) & np.isfinite(aside_x) & (
         aside_var > 0)
-    return aside_t[keep], aside_x[keep], 1.0 / aside_var[keep]
+    w = 1.0 / aside_var[keep]
+    fixed = (np.zeros(w.size, dtype=bool) if unbiased is None
+             else np.asarray(unbiased, dtype=bool)[keep])
+    return aside_t[keep], aside_x[keep], np.where(fixed, 0.0, w), np.where(fixed, w, 0.0)
 
 
 def _bias_prior(delta: float) -> float:
@@ -437,6 +443,7 @@ def date_step_in_gap(
     value_after: float,
     *,
     confidence: float = 0.99,
+    unbiased: FloatArray | None = None,
 ) -> GapDating | None:
     """Date a step that the compared samples place in a stretch without them.
 
@@ -457,6 +464,10 @@ def date_step_in_gap(
     boundaries whose RSS is within chi2_{1, confidence} of the best, and that RSS; None
     without set-aside samples in the gap (or without a step).
 
+    `unbiased` (bool, shape (m,)) marks samples inside the stretch that are compared
+    (the hand-over windows next to it, :func:`monitor._book._dating_span`): they share
+    no bias, x_i = a + Delta 1[i >= j] + e_i, and also bound where the step can be.
+
     Examples
     --------
     >>> import numpy as np
@@ -468,9 +479,9 @@ def date_step_in_gap(
     >>> date_step_in_gap(10.0, 30.0, t[:4], x[:4], np.full(4, 0.01), 1.0, 2.0).onset
     22.0
     """
-    ts, xs, w = _aside_in(t_before, t_after, aside_t, aside_x, aside_var)
+    ts, xs, w, wf = _aside_in(t_before, t_after, aside_t, aside_x, aside_var, unbiased)
     delta = value_after - value_before
-    if ts.size == 0 or delta == 0.0:
+    if not np.any(w > 0) or delta == 0.0:
         return None
     u = xs - value_before
     # suffix sums over the samples after boundary j = 0..m
@@ -479,6 +490,9 @@ def date_step_in_gap(
     wr = swu[0] - delta * sw                       # sum w r_j
     wr2 = float(np.sum(w * u * u)) - 2.0 * delta * swu + delta * delta * sw
     rss = wr2 - wr * wr / (sw[0] + _bias_prior(delta))
+    # the unbiased samples: at the old level before the boundary, the new one after
+    rss += np.concatenate(([0.0], np.cumsum(wf * u * u)))
+    rss += np.append(np.cumsum((wf * (u - delta) ** 2)[::-1])[::-1], 0.0)
     left = np.concatenate(([t_before], ts))
     right = np.append(ts, t_after)
     best = int(np.argmin(rss))
@@ -496,6 +510,7 @@ def date_ramp_in_gap(
     fit: ChangeFit,
     *,
     confidence: float = 0.99,
+    unbiased: FloatArray | None = None,
 ) -> GapDating | None:
     """The ramp's counterpart of :func:`date_step_in_gap`, for the same stretch.
 
@@ -509,11 +524,11 @@ def date_ramp_in_gap(
     with the common bias c and its prior of :func:`date_step_in_gap` (scaled by the
     step's size, so that both models are penalized alike). Returns the best tau, the
     span of the taus whose RSS is within chi2_{1, confidence} of the best, and that
-    RSS; None where :func:`date_step_in_gap` dates nothing.
+    RSS; None where :func:`date_step_in_gap` dates nothing. `unbiased` as there.
     """
-    ts, xs, w = _aside_in(t_before, t_after, aside_t, aside_x, aside_var)
+    ts, xs, w, wf = _aside_in(t_before, t_after, aside_t, aside_x, aside_var, unbiased)
     delta = fit.step_after - fit.step_before
-    if ts.size == 0 or not delta:
+    if not np.any(w > 0) or not delta:
         return None
     a = fit.ramp_before
     rise = fit.slope * max(t_after - fit.ramp_onset, 0.0)
@@ -521,7 +536,7 @@ def date_ramp_in_gap(
     frac = np.maximum(ts[None, :] - tau[:, None], 0.0) / (t_after - tau)[:, None]
     r = xs[None, :] - a - rise * frac                          # (m + 1, m)
     wr = r @ w
-    rss = (r * r) @ w - wr * wr / (float(np.sum(w)) + _bias_prior(delta))
+    rss = (r * r) @ w - wr * wr / (float(np.sum(w)) + _bias_prior(delta)) + (r * r) @ wf
     best = int(np.argmin(rss))
     within = rss <= rss[best] + float(chi2.ppf(confidence, 1))
     return GapDating(float(tau[best]), float(tau[within].min()), float(tau[within].max()),

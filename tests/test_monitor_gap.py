@@ -57,6 +57,35 @@ def test_a_break_inside_a_stretch_not_compared_is_dated_by_its_estimates(seed, t
     assert blind.alarms[0].onset_interval[1] - blind.alarms[0].onset_interval[0] > 35.0
 
 
+@pytest.mark.parametrize("seed", [1, 2, 3])
+@pytest.mark.parametrize("n_handover", [1, 2])
+def test_a_break_is_dated_in_the_stretch_across_compared_samples_of_a_hand_over(
+        seed, n_handover, monkeypatch):
+    """The estimates just after the stretch are compared, but their windows hold the
+    hand-over of two motions: biased towards the old level, they put the compared
+    samples' best step after themselves, where no set-aside sample lies (the case of
+    a 60-s mix, its break in the multi-sine segment: dated at the circle's return,
+    14.6 s late). The stretch is dated across them (monitor._book.DATING_REACH)."""
+    import monitor._book as book
+
+    t, theta, var, compared = _run(seed, 121.3)
+    hand = (t > GAP[1]) & (t < GAP[1] + 0.5 * n_handover)
+    theta[hand, 0] = 5.35
+    var[hand, 0] = 0.05 ** 2
+    compared[hand, 0] = True
+    res = replay_monitor(t, theta, LABELS, variance=var, settings=_settings(),
+                         compared=compared)
+    assert [(a.parameter, str(a.kind)) for a in res.alarms] == [("coulomb", "break")]
+    # measured: within 0.25 s of the truth, the interval holding it
+    assert abs(res.alarms[0].onset - 121.3) <= 0.75
+    assert res.alarms[0].onset_interval[0] <= 121.3 <= res.alarms[0].onset_interval[1]
+    # without the reach the step is dated after the hand-over, 19 s late
+    monkeypatch.setattr(book, "DATING_REACH", 0)
+    res = replay_monitor(t, theta, LABELS, variance=var, settings=_settings(),
+                         compared=compared)
+    assert res.alarms[0].onset > GAP[1]
+
+
 def test_the_stretch_tells_a_break_from_a_wear_that_the_compared_samples_cannot():
     """A break at 121.3 s in the 40-s stretch, and the recording ending 6 s after it:
     the compared samples alone fit step and ramp alike in 3 of 8 seeds (measured:
@@ -192,3 +221,21 @@ def test_health_says_not_compared_where_estimates_were_excited_but_set_aside(asi
                                    "since t = 100.25 s")
         else:
             assert axis.reason == "not excited: coulomb since t = 100.25 s"
+
+
+def test_a_compared_sample_inside_the_span_bounds_the_step_without_the_common_bias():
+    """The values of a 90-s circle's viscous break at 50.2 s: the compared estimate at
+    50.75 s is already at the new level (39.5, std 3); two set-aside estimates after it
+    (38.0 and 58.1) would, sharing one bias, put the step between themselves. Unbiased,
+    the compared one keeps it before 50.75 s."""
+    t = np.array([50.75, 58.75, 59.75])
+    x = np.array([39.5, 38.0, 58.1])
+    var = np.array([3.0, 4.8, 5.0]) ** 2
+    args = (49.75, 60.25, t, x, var, 22.6, 44.6)
+    dated = date_step_in_gap(*args, unbiased=np.array([True, False, False]))
+    assert dated.onset == pytest.approx(50.25)
+    assert dated.onset_low == pytest.approx(49.75)
+    assert date_step_in_gap(*args).onset == pytest.approx(59.25)
+    # only unbiased samples inside: nothing to date with
+    assert date_step_in_gap(49.75, 60.25, t[:1], x[:1], var[:1], 22.6, 44.6,
+                            unbiased=np.array([True])) is None
