@@ -73,7 +73,8 @@ def _dating_span(t: FloatArray, aside_t: FloatArray, k: int) -> tuple[int, int]:
     them decides on which side of the stretch the step falls. The span then reaches
     across at most DATING_REACH compared samples to the nearest gap holding set-aside
     samples, on each side, and the samples inside it date the step together (the
-    compared ones without the set-aside ones' common bias). On a 60-s mix whose 11-s
+    compared ones without the set-aside ones' common bias; the break's kind stays the
+    compared samples', which are in Lambda already). On a 60-s mix whose 11-s
     baseline held only the circle, a Coulomb break in the multi-sine segment was dated
     at the circle's return, 14.6 s late, for one compared estimate at the hand-over
     between them; across it, 0.1 s late.
@@ -476,8 +477,11 @@ class AlarmBook:
         conf = self.settings.confidence
         step = date_step_in_gap(*gap, fit.step_before, fit.step_after, confidence=conf,
                                 unbiased=unbiased)
-        ramp = None if step is None else date_ramp_in_gap(*gap, fit, confidence=conf,
-                                                          unbiased=unbiased)
+        if step is not None and j1 - j0 > 1:
+            # reached across compared samples: the stretch dates the break, and the kind
+            # stays the compared samples' (they are in Lambda already)
+            return fit, step, lam, gap[:2]
+        ramp = None if step is None else date_ramp_in_gap(*gap, fit, confidence=conf)
         if step is None or ramp is None:
             return fit, None, lam, (math.nan, math.nan)
         lam += ramp.rss - step.rss

@@ -510,7 +510,6 @@ def date_ramp_in_gap(
     fit: ChangeFit,
     *,
     confidence: float = 0.99,
-    unbiased: FloatArray | None = None,
 ) -> GapDating | None:
     """The ramp's counterpart of :func:`date_step_in_gap`, for the same stretch.
 
@@ -524,11 +523,11 @@ def date_ramp_in_gap(
     with the common bias c and its prior of :func:`date_step_in_gap` (scaled by the
     step's size, so that both models are penalized alike). Returns the best tau, the
     span of the taus whose RSS is within chi2_{1, confidence} of the best, and that
-    RSS; None where :func:`date_step_in_gap` dates nothing. `unbiased` as there.
+    RSS; None where :func:`date_step_in_gap` dates nothing.
     """
-    ts, xs, w, wf = _aside_in(t_before, t_after, aside_t, aside_x, aside_var, unbiased)
+    ts, xs, w, _ = _aside_in(t_before, t_after, aside_t, aside_x, aside_var, None)
     delta = fit.step_after - fit.step_before
-    if not np.any(w > 0) or not delta:
+    if ts.size == 0 or not delta:
         return None
     a = fit.ramp_before
     rise = fit.slope * max(t_after - fit.ramp_onset, 0.0)
@@ -536,7 +535,7 @@ def date_ramp_in_gap(
     frac = np.maximum(ts[None, :] - tau[:, None], 0.0) / (t_after - tau)[:, None]
     r = xs[None, :] - a - rise * frac                          # (m + 1, m)
     wr = r @ w
-    rss = (r * r) @ w - wr * wr / (float(np.sum(w)) + _bias_prior(delta)) + (r * r) @ wf
+    rss = (r * r) @ w - wr * wr / (float(np.sum(w)) + _bias_prior(delta))
     best = int(np.argmin(rss))
     within = rss <= rss[best] + float(chi2.ppf(confidence, 1))
     return GapDating(float(tau[best]), float(tau[within].min()), float(tau[within].max()),

@@ -109,6 +109,28 @@ def test_new_user_recording_gives_the_break_at_defaults(recordings) -> None:
 
 
 @pytest.mark.slow
+def test_a_30_s_varying_circles_break_dated_across_a_hand_over_stays_a_break(tmp_path):
+    """bench_analyze --shortest's 30-s varying circle, Coulomb of x x1.5 from 20 s:
+    the break is placed next to set-aside estimates and dated across compared ones
+    (monitor._book._dating_span). Weighing the stretch's misfit into the break-or-wear
+    ratio once more (the compared samples are in it already) read it as a wear dated
+    11.0 s early; the kind stays the compared samples' (measured: a break, +0.25 s)."""
+    from plant.faults import AbruptFault
+    from plant.trajectories import VaryingCircle
+
+    fault = (AbruptFault(axis="x", parameter="coulomb", t_start=20.0, factor=1.5),)
+    s = _pid_runs(VaryingCircle(), 60.0, 13, ((), fault)).to_samples(1)
+    keep = s.t < 30.0
+    path = tmp_path / "varying_circle_30.parquet"
+    write_recording(Samples(t=s.t[keep], q=s.q[keep], f=s.f[keep], axis_names=s.axis_names),
+                    path)
+    r = analyze([path], workers=1)
+    assert [(a["axis"], a["parameter"], a["kind"]) for a in r.alarms] == [
+        ("x", "coulomb", "break")]
+    assert abs(r.alarms[0]["onset"] - 20.0) <= 1.0
+
+
+@pytest.mark.slow
 def test_new_user_healthy_recording_is_healthy(recordings) -> None:
     r = analyze([recordings["healthy"]], workers=1)
     assert r.alarms == ()
