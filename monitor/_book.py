@@ -456,8 +456,9 @@ class AlarmBook:
         if not window.aside_t.size or not 0 < k < window.t.size:
             return fit, None, lam, (math.nan, math.nan)
         late = window.aside_t >= baseline.t_end
+        long_run_var = baseline.reference.long_run_std ** 2
         aside_t, aside_x = window.aside_t[late], window.aside_x[late]
-        aside_v = window.aside_w[late] * baseline.reference.long_run_std ** 2
+        aside_v = window.aside_w[late] * long_run_var
         # a ramp is not dated by the step's place (its own span is the stretch's)
         j0, j1 = (_dating_span(window.t, aside_t, k) if fit.kind is FaultKind.BREAK
                   else (k - 1, k))
@@ -470,8 +471,7 @@ class AlarmBook:
             order = np.argsort(aside_t, kind="stable")
             aside_t = aside_t[order]
             aside_x = np.concatenate((aside_x, window.x[inner]))[order]
-            aside_v = np.concatenate(
-                (aside_v, window.w[inner] * baseline.reference.long_run_std ** 2))[order]
+            aside_v = np.concatenate((aside_v, window.w[inner] * long_run_var))[order]
             unbiased = np.concatenate((unbiased, np.ones(j1 - j0 - 1, dtype=bool)))[order]
         gap = (float(window.t[j0]), float(window.t[j1]), aside_t, aside_x, aside_v)
         conf = self.settings.confidence
