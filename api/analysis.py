@@ -1991,6 +1991,13 @@ def outside_operating_range(table: EstimateTable, axes: Sequence[str], baseline_
       and above; a later point-to-point move gave one at 0.055, with its axis's
       inertia and viscous unexcited, 2.5 N (4 long-run stds) below the baseline, and a
       wear alarm.
+    - **Excitation pattern:** an estimate of a window in which a parameter of its axis
+      that every baseline estimate had excited (at least `threshold`) is not excited,
+      all that axis's parameters. Without that term the window's fit is another model:
+      the others absorb what it would have explained. On a healthy 30-s mix, the
+      point-to-point moves left a window with only Coulomb excited (0.08; inertia,
+      viscous and periodic at 0.00, all above 0.14 in the baseline): its Coulomb
+      estimate lay 2.4 N below the baseline and raised a wear alarm on its own.
 
     Such estimates are not compared (the monitor keeps them aside, and health says so
     while no other estimate is compared)."""
@@ -2030,6 +2037,15 @@ def outside_operating_range(table: EstimateTable, axes: Sequence[str], baseline_
         out_info["excitation_low"] = {str(k): float(v) for k, v in
                                       zip(table.labels, least, strict=True)
                                       if np.isfinite(v)}
+        # like with like: a window that lacks a term every baseline window had
+        always = np.all(e[:baseline_n] >= threshold, axis=0)
+        lost = (later < threshold) & always[None, :]
+        labels = [str(k) for k in table.labels]
+        for axis in axes:
+            cols = [i for i, k in enumerate(labels) if k.rsplit("_", 1)[-1] == axis]
+            if cols:
+                mask[baseline_n:, cols] |= lost[:, cols].any(axis=1)[:, None]
+        out_info["always_excited"] = [k for k, a in zip(labels, always, strict=True) if a]
     return mask, out_info
 
 

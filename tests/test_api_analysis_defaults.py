@@ -508,7 +508,8 @@ def test_operating_range_sets_aside_estimates_excited_less_than_the_baseline_saw
     """A later estimate is compared only at a speed and an excitation the baseline saw:
     a parameter weakly excited (>= the threshold, < WEAK_EXCITATION) below the least
     excitation of the baseline's excited estimates over RANGE_TOLERANCE is set aside;
-    others, and parameters not excited at all (the monitor's own gate), are not."""
+    others are not, nor a parameter not excited at all that the baseline too saw
+    unexcited (the monitor's own gate; one it always saw excited: the pattern test)."""
     from types import SimpleNamespace
 
     from api.analysis import RANGE_TOLERANCE, WEAK_EXCITATION, outside_operating_range
@@ -522,15 +523,46 @@ def test_operating_range_sets_aside_estimates_excited_less_than_the_baseline_saw
                             t_history=np.arange(8.0), labels=("coulomb_x", "viscous_x"))
     mask, info = outside_operating_range(table, ("x",), 3, exc, 0.05)
     assert not mask[:3].any()                       # the baseline is always compared
-    # row 3: 0.10 < 0.20 / 1.1; row 4: not excited (left to the monitor); row 5: 0.9 m/s
-    # outside [0.4 / 1.1, 0.6 x 1.1], both parameters; row 6: 0.19 >= 0.182; row 7 just below
-    assert mask[3:, 0].tolist() == [True, False, True, False, True]
+    # row 3: 0.10 < 0.20 / 1.1; row 4: not excited, where every baseline estimate was
+    # (the excitation pattern, below); row 5: 0.9 m/s outside [0.4 / 1.1, 0.6 x 1.1],
+    # both parameters; row 6: 0.19 >= 0.182; row 7 just below
+    assert mask[3:, 0].tolist() == [True, True, True, False, True]
     # viscous: the baseline's least excited estimate is 0.9 (0.04 is under the threshold);
-    # 0.6 is below 0.9 / 1.1 but not weak (compared), 0.45 is weak and below (set aside)
-    assert mask[3:, 1].tolist() == [False, False, True, False, True]
+    # 0.6 is below 0.9 / 1.1 but not weak (compared), 0.45 is weak and below (set aside);
+    # row 4 lacks Coulomb, which every baseline estimate had excited (the pattern)
+    assert mask[3:, 1].tolist() == [False, True, True, False, True]
+    assert info["always_excited"] == ["coulomb_x"]
     assert info["excitation_low"] == pytest.approx({"coulomb_x": 0.20 / RANGE_TOLERANCE,
                                                     "viscous_x": 0.9 / RANGE_TOLERANCE})
     assert info["outside_share"] == pytest.approx(0.2)
+
+
+def test_a_window_without_a_term_every_baseline_window_had_is_set_aside_on_its_axis() -> None:
+    """The excitation pattern: where a parameter that every baseline estimate had excited
+    is not excited in a later window, none of its axis's estimates of that window is
+    compared (the fit without that term is another model); the other axis's are, and
+    a parameter the baseline too saw unexcited at times sets nothing aside."""
+    from types import SimpleNamespace
+
+    from api.analysis import outside_operating_range
+
+    labels = ("inertia_x", "coulomb_x", "periodic_sin_x", "coulomb_y", "viscous_y")
+    # baseline (4 rows): x's three always excited; y's viscous unexcited once
+    exc = np.array([[0.9, 0.8, 0.7, 0.8, 0.6], [0.2, 0.1, 0.5, 0.7, 0.0],
+                    [1.0, 0.9, 0.9, 0.9, 0.8], [0.6, 0.7, 0.8, 0.8, 0.7],
+                    # later: x's inertia and periodic unexcited, Coulomb at 0.08 (the
+                    # healthy 30-s mix's point-to-point window); then y's viscous lost
+                    [0.0, 0.08, 0.0, 0.9, 0.8], [0.9, 0.8, 0.9, 0.8, 0.0],
+                    [0.9, 0.8, 0.04, 0.8, 0.8], [0.9, 0.9, 0.9, 0.9, 0.9]])
+    table = SimpleNamespace(speed=None, theta=np.zeros(exc.shape), n_rows=8,
+                            t_history=np.arange(8.0), labels=labels)
+    mask, info = outside_operating_range(table, ("x", "y"), 4, exc, 0.05)
+    assert not mask[:4].any()
+    assert mask[4].tolist() == [True, True, True, False, False]
+    assert not mask[5].any()                        # y's viscous: unexcited in the baseline too
+    assert mask[6].tolist() == [True, True, True, False, False]
+    assert not mask[7].any()
+    assert info["always_excited"] == ["inertia_x", "coulomb_x", "periodic_sin_x", "coulomb_y"]
 
 
 def test_a_window_whose_speed_varies_unlike_the_baselines_is_set_aside() -> None:
