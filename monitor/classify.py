@@ -216,17 +216,19 @@ def _suffix(x: FloatArray) -> FloatArray:
 def _whitened(
     reference: Reference, x: FloatArray, weights: FloatArray | None, starts: FloatArray | None
 ) -> tuple[FloatArray, FloatArray]:
-    """Whitened data W x and the gain D from a level change in theta to W x, both (n,).
+    """Whitened data W x and the whitened level column D = W(1), both (n,).
 
-    D_i = (1 - sum_j phi_{m_i,j}) / sqrt(v_{m_i} w_i), m_i the predictor order at i.
+    D_i is the change of (W x)_i per unit change of the level of theta over the whole
+    window: with relative variances w, D_i = (1/sqrt(w_i) - sum_j phi_{m_i,j} /
+    sqrt(w_{i-j})) / sqrt(v_{m_i}), m_i the predictor order at i. (Not (1 - sum phi) /
+    sqrt(v w_i), equal to it where the weights are: a sample far more precise than its
+    predecessors carries a level change several times more strongly. With that form, a
+    last, precise estimate of a 90-s wear left a residual that only a ramp of the
+    last two samples explained, and the wear from 27 s was dated at 70.5 s.)
     """
     w = None if weights is None else v.as_array(weights, "weights", ndim=1)
     yw = whiten(reference, x, weights=w, starts=starts)
-    orders = predictor_orders(reference.order, x.shape[-1], starts)
-    gains = np.array([1.0 - sum(row) for row in reference.coefficients])
-    cw = gains[orders] / np.asarray(reference.innovation_std)[orders]
-    if w is not None:
-        cw = cw / np.sqrt(w)
+    cw = whiten(reference, np.ones_like(x), weights=w, starts=starts, center=False)
     return yw, cw
 
 

@@ -237,3 +237,28 @@ def test_a_wear_that_begins_in_a_gap_of_samples_is_dated_across_the_gap() -> Non
         assert fit.onset_low <= 27.0 <= fit.onset_high, seed
         assert fit.onset_low >= 10.0 and fit.onset_high <= 40.0, seed
         assert 0.02 < fit.slope < 0.08, seed  # measured 0.024-0.062
+
+
+def test_a_precise_last_estimate_of_a_sustained_wear_does_not_make_a_ramp_of_its_own():
+    """With relative variances, the whitened level column is W(1): a precise sample after
+    imprecise ones carries a level change more strongly than (1 - phi) / sqrt(v w). A
+    wear of 0.05 /s from 45 s, AR(1) estimates with phi 0.7, every 18th estimate and the
+    last one 20 times as precise (a weakly excited phase of a speed cycle): the wear is
+    dated at 44.5-48.5 s with its slope (measured, 10 seeds). With (1 - phi) / sqrt(v w)
+    the last two samples fitted a ramp 30-60 times as steep, dated at 69.5-70.5 s."""
+    from scipy.signal import lfilter
+
+    ref = Reference(mean=12.0, coefficients=((), (0.7,)),
+                    innovation_var=(0.1**2 / (1 - 0.49), 0.1**2), n_samples=20,
+                    phi_sum_se=0.05)
+    t = np.arange(42.5, 72.0, 1.0)
+    w = np.where(np.arange(t.size) % 18 == 11, 0.05, 1.0)
+    w[-1] = 0.05
+    for seed in range(10):
+        rng = np.random.default_rng(seed)
+        u = lfilter([1.0], [1.0, -0.7], rng.normal(0.0, 0.1, t.size))
+        x = 12.0 + 0.05 * np.maximum(t - 45.0, 0.0) + np.sqrt(w) * u
+        fit = fit_change(t, x, ref, weights=w, earliest=42.0)
+        assert fit.kind is FaultKind.WEAR
+        assert 44.0 <= fit.onset <= 49.5
+        assert abs(fit.slope - 0.05) <= 0.008
