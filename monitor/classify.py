@@ -59,7 +59,7 @@ from scipy.stats import chi2
 
 from . import _validate as v
 from ._types import FloatArray
-from .reference import Reference, predictor_orders, whiten
+from .reference import Reference, whiten
 
 #: Fewest samples in a window that :func:`fit_change` accepts.
 MIN_WINDOW = 6
