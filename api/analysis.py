@@ -2041,8 +2041,11 @@ def outside_operating_range(table: EstimateTable, axes: Sequence[str], baseline_
         always = np.all(e[:baseline_n] >= threshold, axis=0)
         lost = (later < threshold) & always[None, :]
         labels = [str(k) for k in table.labels]
+        # each column's axis: the longest axis name its label ends with ("_joint_1")
+        owner = [max((a for a in axes if k.endswith(f"_{a}")), key=len, default=None)
+                 for k in labels]
         for axis in axes:
-            cols = [i for i, k in enumerate(labels) if k.rsplit("_", 1)[-1] == axis]
+            cols = [i for i, a in enumerate(owner) if a == axis]
             if cols:
                 mask[baseline_n:, cols] |= lost[:, cols].any(axis=1)[:, None]
         out_info["always_excited"] = [k for k, a in zip(labels, always, strict=True) if a]

@@ -563,6 +563,11 @@ def test_a_window_without_a_term_every_baseline_window_had_is_set_aside_on_its_a
     assert mask[6].tolist() == [True, True, True, False, False]
     assert not mask[7].any()
     assert info["always_excited"] == ["inertia_x", "coulomb_x", "periodic_sin_x", "coulomb_y"]
+    # axis names with underscores (a robot's joints): the same masks
+    joints = SimpleNamespace(**{**vars(table), "labels": tuple(
+        k.replace("_x", "_joint_1").replace("_y", "_joint_2") for k in labels)})
+    mask_j, _ = outside_operating_range(joints, ("joint_1", "joint_2"), 4, exc, 0.05)
+    assert (mask_j == mask).all()
 
 
 def test_a_window_whose_speed_varies_unlike_the_baselines_is_set_aside() -> None:
