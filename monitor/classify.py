@@ -463,8 +463,14 @@ def date_step_in_gap(
     more likely smaller than half the step (a bias of half the step would leave no
     side to tell); without it, samples that all sit on one side fit both ends of the
     stretch equally well. Returns the middle of the best boundary, the span of the
-    boundaries whose RSS is within chi2_{1, confidence} of the best, and that RSS; None
-    without set-aside samples in the gap (or without a step).
+    boundaries whose RSS is within s^2 chi2_{1, confidence} of the best, and that RSS;
+    None without set-aside samples in the gap (or without a step). s^2 = max(1, RSS /
+    (n - 2)) over the n samples fitted (as in :func:`fit_line`): set-aside estimates
+    scatter beyond their own variances where their motion's model error varies from
+    window to window (a 60-s mix's periodic estimates in its multi-sine stretch: RSS
+    167 over 29 samples), and a span from the variances alone would then claim a
+    date the samples do not hold ([33.7, 34.7] s for a break at 40.6 s; with s^2 the
+    whole stretch, [22.7, 40.7] s).
 
     `unbiased` (bool, shape (m,)) marks samples inside the stretch that are compared
     (the hand-over windows next to it, :func:`monitor._book._dating_span`): they share
@@ -498,7 +504,9 @@ def date_step_in_gap(
     left = np.concatenate(([t_before], ts))
     right = np.append(ts, t_after)
     best = int(np.argmin(rss))
-    within = rss <= rss[best] + float(chi2.ppf(confidence, 1))
+    n_fit = int(np.count_nonzero(w > 0) + np.count_nonzero(wf > 0))
+    scale = max(1.0, float(rss[best]) / max(n_fit - 2, 1))
+    within = rss <= rss[best] + scale * float(chi2.ppf(confidence, 1))
     return GapDating(float(0.5 * (left[best] + right[best])), float(left[within].min()),
                      float(right[within].max()), float(rss[best]))
 
@@ -524,8 +532,9 @@ def date_ramp_in_gap(
 
     with the common bias c and its prior of :func:`date_step_in_gap` (scaled by the
     step's size, so that both models are penalized alike). Returns the best tau, the
-    span of the taus whose RSS is within chi2_{1, confidence} of the best, and that
-    RSS; None where :func:`date_step_in_gap` dates nothing.
+    span of the taus whose RSS is within s^2 chi2_{1, confidence} of the best (s^2 as
+    in :func:`date_step_in_gap`), and that RSS; None where :func:`date_step_in_gap`
+    dates nothing.
     """
     ts, xs, w, _ = _aside_in(t_before, t_after, aside_t, aside_x, aside_var, None)
     delta = fit.step_after - fit.step_before
@@ -539,7 +548,8 @@ def date_ramp_in_gap(
     wr = r @ w
     rss = (r * r) @ w - wr * wr / (float(np.sum(w)) + _bias_prior(delta))
     best = int(np.argmin(rss))
-    within = rss <= rss[best] + float(chi2.ppf(confidence, 1))
+    scale = max(1.0, float(rss[best]) / max(int(np.count_nonzero(w > 0)) - 2, 1))
+    within = rss <= rss[best] + scale * float(chi2.ppf(confidence, 1))
     return GapDating(float(tau[best]), float(tau[within].min()), float(tau[within].max()),
                      float(rss[best]))
 

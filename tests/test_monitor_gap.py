@@ -239,3 +239,27 @@ def test_a_compared_sample_inside_the_span_bounds_the_step_without_the_common_bi
     # only unbiased samples inside: nothing to date with
     assert date_step_in_gap(49.75, 60.25, t[:1], x[:1], var[:1], 22.6, 44.6,
                             unbiased=np.array([True])) is None
+
+
+def test_the_dating_span_holds_the_step_where_the_estimates_scatter_beyond_their_variances():
+    """Set-aside estimates whose motion's bias varies from window to window scatter more
+    than their own variances say (a mix's multi-sine stretch). The span of boundaries
+    is then widened by s^2 = RSS / (n - 2), so that it holds the step as often as its
+    confidence says, not only where the variances are right.
+
+    Measured over these 200 seeds (noise std 0.4, stated 0.1): the 99 % span held the
+    step in 151 (75.5 %) before the scale and in 195 (97.5 %) with it; with the stated
+    variances right (std 0.4), in 196 (98 %) both ways, 3 samples wide (2 without the
+    scale's floor of 1)."""
+    t = np.arange(11.0, 30.0)
+    for stated, least in ((0.01, 0.95), (0.16, 0.95)):
+        held, onsets = 0, []
+        for seed in range(200):
+            rng = np.random.default_rng(seed)
+            x = 0.3 + np.where(t >= 20.5, 2.0, 1.0) + rng.normal(0.0, 0.4, t.size)
+            dated = date_step_in_gap(10.0, 30.0, t, x, np.full(t.size, stated), 1.0, 2.0)
+            held += dated.onset_low <= 20.5 <= dated.onset_high
+            onsets.append(dated.onset)
+        assert held / 200 >= least
+        assert np.median(np.abs(np.asarray(onsets) - 20.5)) == 0.0  # the best date is kept
+
