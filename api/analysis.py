@@ -2099,6 +2099,13 @@ def _alarm_in_own_time(d: dict[str, object], table: EstimateTable,
     if interval is not None:
         out["onset_interval"] = [None if x is None else float(x) - float(offsets[k])
                                  for x in interval]
+        lo, hi = out["onset_interval"]
+        if out["onset_dated"] is False and "onset_note" not in out and None not in (lo, hi):
+            # the monitor's: a change among estimates set aside that do not date it
+            out["onset_note"] = (
+                f"the change came while the motion was one the baseline never held "
+                f"(its estimates set aside, not compared), between t = {lo:.4g} and "
+                f"{hi:.4g} s; those estimates do not tell where in it")
     return out
 
 

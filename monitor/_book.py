@@ -531,6 +531,7 @@ class AlarmBook:
                 "kind": FaultKind.CHANGE,
                 "onset": onset_cusum,
                 "onset_interval": (onset_cusum, t),
+                "onset_dated": True,
                 "value_before": mean,
                 "value_before_interval": (mean - half_before, mean + half_before),
                 "value_after": after,
@@ -577,6 +578,8 @@ class AlarmBook:
             "kind": fit.kind if distinguishable else FaultKind.CHANGE,
             "onset": onset,
             "onset_interval": onset_interval,
+            # dated inside a stretch of set-aside samples that do not tell where
+            "onset_dated": dated is None or not dated.whole,
             "value_before": fit.value_before,
             "value_before_interval": (fit.value_before - z * fit.value_before_std,
                                       fit.value_before + z * fit.value_before_std),

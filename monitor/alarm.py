@@ -74,6 +74,11 @@ class Alarm:
     status : AlarmStatus
     onset, onset_interval : float, (float, float)
         Change time of the chosen model and its likelihood interval.
+    onset_dated : bool
+        False where the change happened inside a stretch of estimates set aside (a
+        motion the baseline never held) that do not tell where in it: the onset is
+        then only known to lie in ``onset_interval``, the whole stretch
+        (:func:`monitor.classify.date_step_in_gap`).
     onset_cusum : float
         CUSUM change-point estimate (after the statistic's last zero).
     detected_at, last_detection : float
@@ -138,6 +143,7 @@ class Alarm:
     status: AlarmStatus
     onset: float
     onset_interval: tuple[float, float]
+    onset_dated: bool = True
     onset_cusum: float
     detected_at: float
     last_detection: float
@@ -231,12 +237,15 @@ class Alarm:
     @classmethod
     def from_dict(cls, d: Mapping[str, object]) -> Alarm:
         """Inverse of :meth:`to_dict` (a dict of an older torquewatch, without
-        ``side_effects`` and ``magnitude_interval``, reads with none of either)."""
+        ``side_effects`` and ``magnitude_interval``, reads with none of either, and
+        without ``onset_dated`` as dated)."""
         kwargs: dict[str, object] = {}
         for f in fields(cls):
             value = d[f.name] if f.name in d else None
             if f.name == "side_effects":
                 value = () if value is None else tuple(value)
+            if f.name == "onset_dated":
+                value = True if value is None else bool(value)
 
             if f.name in _INTERVALS:
                 value = None if value is None else tuple(

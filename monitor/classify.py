@@ -415,6 +415,8 @@ class GapDating(NamedTuple):
     onset_low: float    # [s]
     onset_high: float   # [s]
     rss: float          # penalized weighted RSS of the set-aside samples at the best date
+    #: the span reaches both ends of the stretch: the samples there do not date it
+    whole: bool = False
 
 
 def _aside_in(t_before: float, t_after: float, aside_t: FloatArray, aside_x: FloatArray,
@@ -470,7 +472,8 @@ def date_step_in_gap(
     window to window (a 60-s mix's periodic estimates in its multi-sine stretch: RSS
     167 over 29 samples), and a span from the variances alone would then claim a
     date the samples do not hold ([33.7, 34.7] s for a break at 40.6 s; with s^2 the
-    whole stretch, [22.7, 40.7] s).
+    whole stretch, [22.7, 40.7] s). ``whole`` says that the span reaches both ends of
+    the stretch: the set-aside samples do not date the step at all.
 
     `unbiased` (bool, shape (m,)) marks samples inside the stretch that are compared
     (the hand-over windows next to it, :func:`monitor._book._dating_span`): they share
@@ -508,7 +511,8 @@ def date_step_in_gap(
     scale = max(1.0, float(rss[best]) / max(n_fit - 2, 1))
     within = rss <= rss[best] + scale * float(chi2.ppf(confidence, 1))
     return GapDating(float(0.5 * (left[best] + right[best])), float(left[within].min()),
-                     float(right[within].max()), float(rss[best]))
+                     float(right[within].max()), float(rss[best]),
+                     bool(within[0] and within[-1]))
 
 
 def date_ramp_in_gap(
@@ -551,7 +555,7 @@ def date_ramp_in_gap(
     scale = max(1.0, float(rss[best]) / max(int(np.count_nonzero(w > 0)) - 2, 1))
     within = rss <= rss[best] + scale * float(chi2.ppf(confidence, 1))
     return GapDating(float(tau[best]), float(tau[within].min()), float(tau[within].max()),
-                     float(rss[best]))
+                     float(rss[best]), bool(within[0] and within[-1]))
 
 
 def fit_line(

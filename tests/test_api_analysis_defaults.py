@@ -815,3 +815,22 @@ def test_an_alarm_on_a_short_baseline_needs_two_smallest_changes() -> None:
     assert "1.2 smallest changes" in y["reason"] and "about 13 s more" in y["reason"]
     same, all_kept = _withhold_small_alarms(health, alarms, chans, config, 20.0)
     assert all_kept == alarms and same == health
+
+
+def test_an_alarm_the_monitor_could_not_date_says_where_its_onset_may_lie() -> None:
+    """The monitor's ``onset_dated`` False (a change among set-aside estimates that do
+    not date it) reaches the report with a note naming the stretch, in the run's own
+    time; a dated alarm gets no note."""
+    from types import SimpleNamespace
+
+    from api.analysis import _alarm_in_own_time
+
+    src = SimpleNamespace(path="rec.parquet")
+    runs = [SimpleNamespace(t_first=0.0, t_last=90.0, source=src)]
+    undated = {"onset": 34.0, "onset_interval": [22.75, 40.75], "onset_dated": False,
+               "detected_at": 41.25}
+    out = _alarm_in_own_time(undated, None, runs, np.zeros(1))
+    assert out["onset_dated"] is False
+    assert "between t = 22.75 and 40.75 s" in out["onset_note"]
+    dated = _alarm_in_own_time({**undated, "onset_dated": True}, None, runs, np.zeros(1))
+    assert dated["onset_dated"] is True and "onset_note" not in dated

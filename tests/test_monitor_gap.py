@@ -48,6 +48,7 @@ def test_a_break_inside_a_stretch_not_compared_is_dated_by_its_estimates(seed, t
     assert abs(a.onset - t_break) <= 0.75
     assert a.onset_interval[0] <= t_break <= a.onset_interval[1]
     assert a.onset_interval[1] - a.onset_interval[0] <= 3.0
+    assert a.onset_dated
     # the estimates of the stretch are not compared: health says so while in it
     assert not res.valid[(t > GAP[0]) & (t < GAP[1])].any()
     # without them the step can only be placed in the middle of the stretch
@@ -168,7 +169,7 @@ def test_dating_takes_a_common_bias_and_prefers_biases_under_half_the_step():
     # a common bias of a quarter of the step still dates the step between the samples
     for bias in (-0.25, 0.0, 0.25):
         x = 1.0 + bias + np.where(t >= 24.0, 1.0, 0.0) + wiggle
-        onset, low, high, _ = date_step_in_gap(10.0, 30.0, t, x, var, 1.0, 2.0)
+        onset, low, high, _, _ = date_step_in_gap(10.0, 30.0, t, x, var, 1.0, 2.0)
         assert onset == 23.5 and low >= 22.0 and high <= 25.0
     # all samples at the before level: the step is after them (not before, which a
     # free bias of a whole step would fit as well)
@@ -263,3 +264,36 @@ def test_the_dating_span_holds_the_step_where_the_estimates_scatter_beyond_their
         assert held / 200 >= least
         assert np.median(np.abs(np.asarray(onsets) - 20.5)) == 0.0  # the best date is kept
 
+
+def test_a_break_among_estimates_that_scatter_far_beyond_their_variances_is_not_dated():
+    """Where the stretch's estimates scatter far more than their variances say (a mix's
+    multi-sine windows: the motion's bias varies from window to window), they do not
+    date the step: the alarm says so (``onset_dated`` False) and its interval is the
+    whole stretch, which holds the break, instead of a narrow span beside it.
+
+    Measured over 8 seeds x 3 break times, the stretch's estimates 40 times noisier
+    than stated: 12 of 24 alarms not dated, every one with the interval [99.75,
+    140.25] s; 20 times: 4 of 24; 3 and 10 times: none (dated, as with honest
+    variances)."""
+    undated = 0
+    for seed in range(1, 9):
+        for t_break in (106.1, 121.3, 134.6):
+            t, theta, var, compared = _run(seed, t_break)
+            inside = (t > GAP[0]) & (t < GAP[1])
+            theta[inside, 0] += np.random.default_rng(100 + seed).normal(
+                0.0, 0.05 * 40.0, inside.sum())
+            res = replay_monitor(t, theta, LABELS, variance=var, settings=_settings(),
+                                 compared=compared)
+            assert [(a.parameter, str(a.kind)) for a in res.alarms] == [("coulomb", "break")]
+            a = res.alarms[0]
+            if not a.onset_dated:
+                undated += 1
+                assert a.onset_interval[0] <= GAP[0] and a.onset_interval[1] >= GAP[1]
+                assert a.onset_interval[0] <= t_break <= a.onset_interval[1]
+    assert undated >= 8
+    # the flag survives the alarm's JSON form
+    from monitor.alarm import Alarm
+
+    d = a.to_dict()
+    assert Alarm.from_dict(d).onset_dated == a.onset_dated
+    assert Alarm.from_dict({k: v for k, v in d.items() if k != "onset_dated"}).onset_dated
