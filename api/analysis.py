@@ -135,6 +135,7 @@ Dask): :mod:`api.runs`. The report and its files: :mod:`api.analysis_report`.
 
 from __future__ import annotations
 
+import contextvars
 import math
 import os
 import warnings
@@ -406,13 +407,14 @@ def analyze(
     if stepped and auto and result is not None:
         health, alarms, trends, series = _before_the_step(
             stepped, health, alarms, trends, base_info, table, choice, config, channels,
-            lambda d: analyze(paths, machine_config=replace(config, baseline_duration=d),
-                              scheduler=scheduler, workers=1))
+            lambda d: _analyze_inner(paths, replace(config, baseline_duration=d), scheduler))
         axis_series.update(series)
     if auto and runs[0].t_last - runs[0].t_first < SHORT_BASELINE / BASELINE_SHARE:
         span = float(table.t_end[table.baseline][-1] - table.t_start[0]) if (
             table.baseline.any()) else 0.0
         health, alarms = _withhold_small_alarms(health, alarms, channels, config, span)
+    if not _INNER.get():
+        health, alarms = _withhold_unresolved_changes(health, alarms)
     chosen = _settings_chosen(config, choice, base_choice, table, runs)
     if "longer_baseline" in base_info:
         chosen["longer_baseline"] = dict(base_info["longer_baseline"])
@@ -756,6 +758,76 @@ def _withhold_small_alarms(health: dict, alarms: list, channels: Sequence[Channe
                 + f": a fault or motion the baseline never held, not told apart; about "
                 f"{SHORT_BASELINE - span:.0f} s more of healthy recording are needed (a "
                 f"recording of about {SHORT_BASELINE / BASELINE_SHARE:.0f} s at the defaults)")
+        health[axis] = h
+    return health, keep
+
+
+#: Set while analyze judges a stretch for another analyze (:func:`_before_the_step`): the
+#: inner report keeps every alarm, the outer one decides what to withhold.
+_INNER: contextvars.ContextVar[bool] = contextvars.ContextVar("analyze_inner", default=False)
+
+
+def _analyze_inner(paths: Sequence, config: MachineConfig, scheduler: object) -> AnalysisReport:
+    """analyze of `paths` with `config`, as a step inside another analyze (one worker)."""
+    token = _INNER.set(True)
+    try:
+        return analyze(paths, machine_config=config, scheduler=scheduler, workers=1)
+    finally:
+        _INNER.reset(token)
+
+
+def _withhold_unresolved_changes(health: dict, alarms: list) -> tuple[dict, list]:
+    """A ``change`` alarm (break and wear not told apart) on a channel whose baseline
+    cannot resolve its smallest change (``resolution_limited``: the CUSUM is designed
+    for the larger ``min_change_used``) and whose magnitude interval reaches below
+    that resolvable change is withheld: it says neither what happened nor that more
+    than the baseline's scatter moved. On a healthy 60-s mix, y's viscous estimate rose
+    by +2.7 N s/m (interval 2.1-3.3) in the multi-sine stretch, whose motion the 18-s
+    baseline held little of, against 2.56 resolvable; the axis's health already said
+    "a fault or the baseline's scatter, not told apart". The axis keeps or gets
+    ``not_enough_baseline`` with ``withheld`` = {parameter: change, interval,
+    detectable_change}, unless another of its alarms stands. A break or wear, whose
+    kind the data did tell, stands. Applied to the final report only: a stretch judged
+    for another analyze (:func:`_before_the_step`) keeps its alarms for that judgement."""
+    keep, unresolved = [], {}
+    for a in alarms:
+        st = a.get("settings") or {}
+        interval, used = a.get("magnitude_interval"), st.get("min_change_used")
+        if (str(a.get("kind")) != "change" or not st.get("resolution_limited")
+                or interval is None or None in interval or used is None):
+            keep.append(a)
+            continue
+        lo, hi = (float(x) for x in interval)
+        nearest = 0.0 if lo * hi <= 0.0 else min(abs(lo), abs(hi))
+        if nearest >= float(used):
+            keep.append(a)
+            continue
+        unresolved.setdefault(str(a.get("axis")), {})[str(a.get("parameter"))] = {
+            "change": float(a["magnitude"]), "interval": [lo, hi],
+            "detectable_change": float(used), "alarm_id": a.get("id")}
+    if not unresolved:
+        return health, alarms
+    health = dict(health)
+    standing = {a.get("axis") for a in keep}
+    for axis, found in unresolved.items():
+        if axis not in health:
+            continue
+        h = dict(health[axis])
+        h["withheld"] = {**dict(h.get("withheld") or {}), **found}
+        ids = {v["alarm_id"] for v in found.values()}
+        h["open_alarms"] = [i for i in h.get("open_alarms", []) if i not in ids]
+        h["parameters"] = {p: ({**ph, "alarm_id": None} if ph.get("alarm_id") in ids else ph)
+                           for p, ph in (h.get("parameters") or {}).items()}
+        if axis not in standing and (h.get("status") in FAULT_STATUSES
+                                     or h.get("status") == "not_enough_baseline"):
+            h["status"] = "not_enough_baseline"
+            h["reason"] = (
+                "; ".join(f"{k} changed by {v['change']:+.3g} ({v['interval'][0]:+.3g} to "
+                          f"{v['interval'][1]:+.3g}), break or wear not told apart, within "
+                          f"the {v['detectable_change']:.3g} the baseline resolves"
+                          for k, v in found.items())
+                + ": a fault or the baseline's scatter, not told apart; no alarm does not "
+                "mean healthy (a longer or steadier baseline resolves more)")
         health[axis] = h
     return health, keep
 

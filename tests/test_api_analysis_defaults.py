@@ -225,13 +225,17 @@ def test_an_alarm_after_a_step_inside_the_baseline_is_dated_from_before_the_step
     assert report.chosen["baseline"]["t_end"] > truth["onset"] + 3.0
     x = report.health["x"]
     assert x["decided_by"] == "before_step"
-    [alarm] = report.alarms
-    assert (alarm["axis"], alarm["parameter"]) == ("x", "periodic")
     # made alone (its own noise) the 28 estimates before the step do not tell break
-    # from wear: "change", never "wear" (measured: change, onset 31.50 s)
-    assert alarm["kind"] in ("break", "change") and x["status"] == alarm["kind"]
-    assert abs(alarm["onset"] - truth["onset"]) < 3.0
-    assert alarm["onset"] <= report.chosen["before_step"]["x"]["t_step"]
+    # from wear ("change", onset 31.50 s), never "wear"; and that stretch resolves only
+    # changes of 0.72 N, which the change's interval (measured +0.66 N, 0.54-0.78 N)
+    # reaches below: no alarm, and the axis says so with the figures
+    # (_withhold_unresolved_changes)
+    assert report.alarms == ()
+    assert x["status"] == "not_enough_baseline"
+    seen = x["withheld"]["periodic"]
+    assert 0.5 < seen["change"] < seen["detectable_change"] + 0.2
+    assert 0.0 < seen["interval"][0] < seen["detectable_change"] < seen["interval"][1] + 0.2
+    assert "break or wear not told apart" in x["reason"]
 
 
 @pytest.mark.slow
@@ -834,3 +838,42 @@ def test_an_alarm_the_monitor_could_not_date_says_where_its_onset_may_lie() -> N
     assert "between t = 22.75 and 40.75 s" in out["onset_note"]
     dated = _alarm_in_own_time({**undated, "onset_dated": True}, None, runs, np.zeros(1))
     assert dated["onset_dated"] is True and "onset_note" not in dated
+
+
+def test_a_change_the_baseline_cannot_resolve_is_withheld_and_its_axis_says_why() -> None:
+    """A ``change`` alarm (break or wear not told) on a resolution-limited channel whose
+    magnitude interval reaches below the change its baseline resolves is no alarm: the
+    healthy 60-s mix of seed 20 (y viscous +2.74, interval 2.14-3.34, resolvable 2.56).
+    Its axis says ``not_enough_baseline`` with the figures; a break or wear, an interval
+    clearing the resolvable change, or a channel that resolves its smallest change,
+    stands."""
+    from api.analysis import _withhold_unresolved_changes
+
+    def alarm(axis, kind, interval, *, limited=True, used=2.56, id_="y-1"):
+        return {"id": id_, "axis": axis, "parameter": "viscous", "kind": kind,
+                "magnitude": 0.5 * (interval[0] + interval[1]), "magnitude_interval": interval,
+                "settings": {"resolution_limited": limited, "min_change_used": used}}
+
+    health = {"y": {"status": "change", "open_alarms": ["y-1"],
+                    "parameters": {"viscous": {"alarm_id": "y-1"}}},
+              "x": {"status": "healthy", "open_alarms": [], "parameters": {}}}
+    h, kept = _withhold_unresolved_changes(health, [alarm("y", "change", [2.14, 3.34])])
+    assert kept == []
+    assert h["y"]["status"] == "not_enough_baseline"
+    assert h["y"]["withheld"]["viscous"]["detectable_change"] == 2.56
+    assert "+2.74 (+2.14 to +3.34)" in h["y"]["reason"]
+    assert h["y"]["open_alarms"] == [] and h["y"]["parameters"]["viscous"]["alarm_id"] is None
+    assert health["y"]["status"] == "change"                 # the input is not changed
+    assert h["x"] == health["x"]
+    # a drop: the interval's end nearest zero counts
+    _, kept = _withhold_unresolved_changes(health, [alarm("y", "change", [-3.34, -2.14])])
+    assert kept == []
+    for standing in (alarm("y", "break", [2.14, 3.34]), alarm("y", "wear", [2.14, 3.34]),
+                     alarm("y", "change", [2.7, 3.3]),
+                     alarm("y", "change", [2.14, 3.34], limited=False)):
+        h, kept = _withhold_unresolved_changes(health, [standing])
+        assert kept == [standing] and h is health
+    # another alarm of the axis stands: its status stays
+    other = {**alarm("y", "break", [4.0, 5.0], id_="y-2"), "parameter": "coulomb"}
+    h, kept = _withhold_unresolved_changes(health, [alarm("y", "change", [2.14, 3.34]), other])
+    assert kept == [other] and h["y"]["status"] == "change" and "viscous" in h["y"]["withheld"]
