@@ -820,14 +820,13 @@ def _withhold_unresolved_changes(health: dict, alarms: list) -> tuple[dict, list
                            for p, ph in (h.get("parameters") or {}).items()}
         if axis not in standing and (h.get("status") in FAULT_STATUSES
                                      or h.get("status") == "not_enough_baseline"):
+            seen = [f"{k} changed by {v['change']:+.3g} ({v['interval'][0]:+.3g} to "
+                    f"{v['interval'][1]:+.3g}), break or wear not told apart, within the "
+                    f"{v['detectable_change']:.3g} the baseline resolves" for k, v in found.items()]
             h["status"] = "not_enough_baseline"
-            h["reason"] = (
-                "; ".join(f"{k} changed by {v['change']:+.3g} ({v['interval'][0]:+.3g} to "
-                          f"{v['interval'][1]:+.3g}), break or wear not told apart, within "
-                          f"the {v['detectable_change']:.3g} the baseline resolves"
-                          for k, v in found.items())
-                + ": a fault or the baseline's scatter, not told apart; no alarm does not "
-                "mean healthy (a longer or steadier baseline resolves more)")
+            h["reason"] = ("; ".join(seen) + ": a fault or the baseline's scatter, not told "
+                           "apart; no alarm does not mean healthy (a longer or steadier "
+                           "baseline resolves more)")
         health[axis] = h
     return health, keep
 
