@@ -419,6 +419,15 @@ class GapDating(NamedTuple):
     whole: bool = False
 
 
+def _span_of(rss: FloatArray, n_fit: int, confidence: float) -> tuple[int, np.ndarray]:
+    """The best of a stretch's candidate dates (their RSS, shape (k,)) and the mask of
+    those within s^2 chi2_{1, confidence} of it, s^2 = max(1, RSS_best / (n_fit - 2))
+    (:func:`date_step_in_gap`)."""
+    best = int(np.argmin(rss))
+    scale = max(1.0, float(rss[best]) / max(n_fit - 2, 1))
+    return best, rss <= rss[best] + scale * float(chi2.ppf(confidence, 1))
+
+
 def _aside_in(t_before: float, t_after: float, aside_t: FloatArray, aside_x: FloatArray,
               aside_var: FloatArray, unbiased: FloatArray | None
               ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
@@ -506,10 +515,8 @@ def date_step_in_gap(
     rss += np.append(np.cumsum((wf * (u - delta) ** 2)[::-1])[::-1], 0.0)
     left = np.concatenate(([t_before], ts))
     right = np.append(ts, t_after)
-    best = int(np.argmin(rss))
-    n_fit = int(np.count_nonzero(w > 0) + np.count_nonzero(wf > 0))
-    scale = max(1.0, float(rss[best]) / max(n_fit - 2, 1))
-    within = rss <= rss[best] + scale * float(chi2.ppf(confidence, 1))
+    best, within = _span_of(rss, int(np.count_nonzero(w > 0) + np.count_nonzero(wf > 0)),
+                            confidence)
     return GapDating(float(0.5 * (left[best] + right[best])), float(left[within].min()),
                      float(right[within].max()), float(rss[best]),
                      bool(within[0] and within[-1]))
@@ -551,9 +558,7 @@ def date_ramp_in_gap(
     r = xs[None, :] - a - rise * frac                          # (m + 1, m)
     wr = r @ w
     rss = (r * r) @ w - wr * wr / (float(np.sum(w)) + _bias_prior(delta))
-    best = int(np.argmin(rss))
-    scale = max(1.0, float(rss[best]) / max(int(np.count_nonzero(w > 0)) - 2, 1))
-    within = rss <= rss[best] + scale * float(chi2.ppf(confidence, 1))
+    best, within = _span_of(rss, int(np.count_nonzero(w > 0)), confidence)
     return GapDating(float(tau[best]), float(tau[within].min()), float(tau[within].max()),
                      float(rss[best]), bool(within[0] and within[-1]))
 
