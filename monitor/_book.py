@@ -564,7 +564,11 @@ class AlarmBook:
             else:
                 high = fit.onset_high if fit.onset_high > t_after else dated.onset_high
             onset_interval = (low, high)
-        distinguishable = abs(lam) >= float(chi2.ppf(self.settings.confidence, 1))
+        # Lambda in units of the window's misfit (as the fit's intervals are): where
+        # neither model describes the estimates to the baseline's noise, a large Lambda
+        # measures the misfit, not the kind
+        distinguishable = abs(lam) >= float(chi2.ppf(self.settings.confidence, 1)) * max(
+            1.0, fit.misfit)
         life = None
         if wear:
             limit = self.settings.limit_for(channel, mean, direction,

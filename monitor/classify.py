@@ -99,7 +99,9 @@ class ChangeFit:
     log_likelihood_ratio : float
         Lambda / 2 = log(L_step / L_ramp).
     distinguishable : bool
-        |Lambda| >= chi2_{1, confidence}.
+        |Lambda| >= s^2 chi2_{1, confidence}, s^2 = max(1, misfit): where neither model
+        describes the window to its noise, Lambda grows with the misfit, not with the
+        evidence for either.
     change_statistic : float
         RSS_0 - min(RSS_s, RSS_r): evidence for any change.
     onset, onset_low, onset_high : float
@@ -118,6 +120,10 @@ class ChangeFit:
         Levels of the best step, before and after it (whichever model wins).
     ramp_before : float
         Level of the best ramp before its onset (whichever model wins).
+    misfit : float
+        Whitened RSS per degree of freedom of the better model, RSS / (n - 3): about 1
+        where the baseline's noise model describes the window, larger where neither
+        model does (the intervals and ``distinguishable`` are scaled by max(1, misfit)).
     n_samples : int
         Window length.
     t_end : float
@@ -144,6 +150,7 @@ class ChangeFit:
     step_before: float = math.nan
     step_after: float = math.nan
     ramp_before: float = math.nan
+    misfit: float = 1.0
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready dict (kind as its string)."""
@@ -356,6 +363,7 @@ def fit_change(
         return s2 * a11[j] / det, -s2 * a01[j] / det, s2 * a00 / det
 
     mean = reference.mean
+    misfit = float(min(rss_s[js], rss_r[jr])) / max(n - 3, 1)
     c00, c01, c11 = cov(jr, a01_r, a11_r, float(rss_r[jr]))
     slope = float(b1_r[jr])
     slope_std = math.sqrt(max(c11, 0.0))
@@ -387,7 +395,7 @@ def fit_change(
     return ChangeFit(
         kind=kind,
         log_likelihood_ratio=0.5 * lam,
-        distinguishable=abs(lam) >= crit1,
+        distinguishable=abs(lam) >= crit1 * max(1.0, misfit),
         change_statistic=rss0 - float(min(rss_s[js], rss_r[jr])),
         onset=onset,
         onset_low=float(times_low[within].min()),
@@ -405,6 +413,7 @@ def fit_change(
         step_before=mean + float(b0_s[js]),
         step_after=mean + float(b0_s[js] + b1_s[js]),
         ramp_before=mean + float(b0_r[jr]),
+        misfit=misfit,
     )
 
 

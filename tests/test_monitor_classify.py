@@ -262,3 +262,22 @@ def test_a_precise_last_estimate_of_a_sustained_wear_does_not_make_a_ramp_of_its
         assert fit.kind is FaultKind.WEAR
         assert 44.0 <= fit.onset <= 49.5
         assert abs(fit.slope - 0.05) <= 0.008
+
+
+def test_kind_is_told_only_beyond_the_windows_misfit():
+    # a ramp (rise 6 over 7.5 s) in estimates 3 times noisier than the reference says:
+    # Lambda grows with the misfit, so unscaled it named the wrong kind confidently in
+    # 47 % of 200 seeds; scaled by s^2 = RSS / (n - 3), measured 10 % (and 0.5 % of
+    # steps, against 1.5 %). With the noise as stated nothing changes: every kind right.
+    t = np.arange(60) * 0.25
+    for noise, wrong_ramps, right_steps in ((1.0, 0.0, 1.0), (3.0, 0.16, 0.85)):
+        wrong = right = 0
+        for seed in range(200):
+            rng = np.random.default_rng(seed)
+            e = noise * rng.standard_normal(t.size)
+            ramp = fit_change(t, 0.8 * np.maximum(t - 7.5, 0.0) + e, WHITE)
+            step = fit_change(t, 6.0 * (t >= 7.5) + e, WHITE)
+            wrong += ramp.distinguishable and ramp.kind is FaultKind.BREAK
+            right += step.distinguishable and step.kind is FaultKind.BREAK
+        assert wrong / 200 <= wrong_ramps
+        assert right / 200 >= right_steps
