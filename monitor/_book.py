@@ -209,8 +209,15 @@ class AlarmBook:
         n_now: int,
         window: Window,
         trend: TrendState | None,
+        final: bool = False,
     ) -> list[Alarm]:
-        """A CUSUM detection: open or update a record, and publish its alarm."""
+        """A CUSUM detection: open or update a record, and publish its alarm.
+
+        ``final``: the detection is at the channel's last sample of a finished history
+        (a replay flushed to its end): no later sample can confirm a change that the
+        fit sees on this sample alone, so such a change opens no alarm
+        (:func:`_seen_twice`). A stream is never final: it opens the alarm, and the
+        next samples update or clear it."""
         dname = direction_name(direction)
         key = (channel.axis, channel.parameter, dname)
         idx = self.active.get(key)
@@ -227,7 +234,8 @@ class AlarmBook:
             fields, onset_fit_n = self._assessment(channel, baseline, window, fit, onset_n,
                                                    onset_cusum, t, direction)
             if not (reaches_min_change(fields, baseline, direction)
-                    and _on_its_side(window, onset_fit_n, baseline, direction)):
+                    and _on_its_side(window, onset_fit_n, baseline, direction)
+                    and (not final or _seen_twice(window, fit, fields))):
                 return []
             self.n_records += 1
             record = Alarm(
@@ -684,6 +692,27 @@ def reaches_min_change(fields: Mapping[str, object], baseline: ChannelBaseline,
     change = direction * float(fields["magnitude"]) + h
     level = direction * (float(fields["value_after"]) - baseline.reference.mean) + h_a
     return bool(change >= m and level >= m)
+
+
+#: Fewest monitored samples after a fitted change before it opens an alarm.
+MIN_CHANGE_SAMPLES = 2
+
+
+def _seen_twice(window: Window, fit: ChangeFit | None, fields: Mapping[str, object]) -> bool:
+    """The fitted change reaches at least MIN_CHANGE_SAMPLES samples after its onset.
+    A step always does (its change time is searched with two samples after it); a ramp
+    may start at the last sample but one and then fit the last sample alone, and one
+    estimate off its neighbours, at the end of a recording, is no change that anything
+    confirms. The last, partial window of a 90-s multi-sine read x's Coulomb friction
+    2.2 N (19 %) below the full windows before it and opened a "wear" there. Without a
+    fit (a window too short for one) the CUSUM's own onset stands. Only at the end of
+    a replayed history (``final``): a stream opens such an alarm at once (waiting for
+    a second estimate doubled the closed-loop campaign's median break delay, 2.0 ->
+    3.9 s) and its next samples update or clear it."""
+    if fit is None:
+        return True
+    onset = float(fields["onset"])  # type: ignore[arg-type]
+    return int(np.count_nonzero(window.t > onset)) >= MIN_CHANGE_SAMPLES
 
 
 def _on_its_side(window: Window, onset_n: int, baseline: ChannelBaseline,

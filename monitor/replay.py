@@ -443,8 +443,11 @@ def replay_monitor(
                 _, _, t_e, direction, onset_n, n_now, spec = e
                 window = _slice(windows[wi], spec)
                 ts = TrendState(*(float(a[i_bin, c]) for a in trend))
+                # at the channel's last sample of a history replayed to its end nothing
+                # later can confirm a change seen there alone (AlarmBook.detect)
                 book.detect(ch, cb, t=t_e, direction=direction, onset_n=onset_n,
-                            n_now=n_now, window=window, trend=ts)
+                            n_now=n_now, window=window, trend=ts,
+                            final=flush and t_e >= float(windows[wi].t[-1]))
             else:
                 book.clear(ch, e[3], e[2])
     health = _batch_health(channels, bins, calibrated, baseline, trend, book, settings)

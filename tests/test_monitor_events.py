@@ -285,3 +285,28 @@ def test_a_kind_is_named_only_once_step_and_ramp_are_told_apart(seed):
     assert abs(final.onset - 100.0) <= 2.5
     # measured: seeds 0 and 2 say "change" at 110 s, seeds 2 and 3 at 120 s
     assert seen.count("change") == {0: 1, 1: 0, 2: 2, 3: 1}[seed]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_one_estimate_off_its_neighbours_at_the_end_of_a_history_is_no_alarm(seed):
+    """At the end of a replayed history a change must reach two estimates after its
+    onset (monitor._book._seen_twice): the last estimate 1 N (20 std) below the others
+    opened a "wear" from the one before it (a ramp fitted to the last estimate alone);
+    now nothing opens and health stays healthy. The same drop on the last two
+    estimates is a break between them and the one before, as before. A stream, which
+    cannot know that no estimate follows, still opens the alarm at once."""
+    settings = MonitorSettings(parameters=("coulomb",), sample_period=None,
+                               baseline_duration=30.0, motion_correction=False)
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.25, 90.0, 0.5)
+    x = 5.0 + rng.normal(0.0, 0.05, t.size)
+    var = np.full((t.size, 1), 0.05 ** 2)
+    for n_off, expected in ((1, []), (2, [("break", 89.0)])):
+        y = x.copy()
+        y[-n_off:] -= 1.0
+        res = replay_monitor(t, y[:, None], ["coulomb_x"], variance=var, settings=settings)
+        assert [(str(a.kind), a.onset) for a in res.alarms] == expected
+        if not expected:
+            assert res.health.to_dict()["health"]["x"]["status"] == "healthy"
+            streamed = _stream(["coulomb_x"], t, y[:, None], settings=settings)
+            assert [str(a.kind) for a in streamed.health().alarms] == ["wear"]
