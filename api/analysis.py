@@ -116,7 +116,9 @@
    {parameter: since}) when the latest trusted estimate is older than
    ``stale_after``; ``model_mismatch`` where the model check (:mod:`api.model_check`,
    on the baseline's batch fits) fails, and ``not_modelled`` for serial arms read
-   as independent axes (Schunk, KUKA formats): no alarm on those axes. Every axis
+   as independent axes (Schunk, KUKA formats): no alarm on those axes. An alarm the
+   monitor cleared that then stayed cleared for longer than it had lasted is no fault
+   (``transients``, :func:`_withhold_transients`). Every axis
    carries ``t_trusted``, ``stale``, ``stale_after`` and ``model_check``. The
    values chosen from the data, each with its reason, are ``settings.chosen`` of the
    report.
@@ -415,6 +417,7 @@ def analyze(
         health, alarms = _withhold_small_alarms(health, alarms, channels, config, span)
     if not _INNER.get():
         health, alarms = _withhold_unresolved_changes(health, alarms)
+        health, alarms = _withhold_transients(health, alarms, float(table.t_history[-1]))
     chosen = _settings_chosen(config, choice, base_choice, table, runs)
     if "longer_baseline" in base_info:
         chosen["longer_baseline"] = dict(base_info["longer_baseline"])
@@ -827,6 +830,55 @@ def _withhold_unresolved_changes(health: dict, alarms: list) -> tuple[dict, list
             h["reason"] = ("; ".join(seen) + ": a fault or the baseline's scatter, not told "
                            "apart; no alarm does not mean healthy (a longer or steadier "
                            "baseline resolves more)")
+        health[axis] = h
+    return health, keep
+
+
+def _withhold_transients(health: dict, alarms: list, t_last: float) -> tuple[dict, list]:
+    """An alarm the monitor cleared (its return test found the parameter back at the
+    baseline level) that then stayed cleared for longer than it had lasted, from its
+    onset, is no fault: a break or a wear leaves the parameter at its new level, and a
+    change that came and went is the estimator meeting motion the baseline did not
+    hold (a mix switching from one motion to the next). It stayed cleared until the
+    next alarm of the same parameter, or until the last estimate (`t_last`, history
+    time [s]). On a healthy 30-s mix y's Coulomb estimate fell by 1.3 N at a switch of
+    motion (8.0 s), was cleared 1.5 s later and stayed at its baseline for the 20 s
+    left. Such an alarm moves to its axis's ``transients`` (kind, onset, cleared_at in
+    the run's own time, magnitude, lasted and stayed_cleared [s]); the axis keeps its
+    status, which had already returned from it. Applied to the final report only."""
+    t_onset = {id(a): float(a.get("onset_history") or a.get("onset") or math.nan)
+               for a in alarms}
+    keep, transient = [], {}
+    for a in alarms:
+        cleared = a.get("cleared_at_history")
+        if str(a.get("status")) != "cleared" or cleared is None:
+            keep.append(a)
+            continue
+        onset, cleared = t_onset[id(a)], float(cleared)
+        later = [t_onset[id(b)] for b in alarms if b is not a
+                 and (b.get("axis"), b.get("parameter")) == (a.get("axis"), a.get("parameter"))
+                 and t_onset[id(b)] > cleared]
+        lasted = cleared - onset
+        stayed = min([t_last, *later]) - cleared
+        if not math.isfinite(lasted) or stayed <= max(lasted, 0.0):
+            keep.append(a)
+            continue
+        transient.setdefault(str(a.get("axis")), []).append({
+            "parameter": a.get("parameter"), "kind": str(a.get("kind")),
+            "onset": a.get("onset"), "cleared_at": a.get("cleared_at"),
+            "magnitude": a.get("magnitude"), "lasted": lasted, "stayed_cleared": stayed,
+            "alarm_id": a.get("id")})
+    if not transient:
+        return health, alarms
+    health = dict(health)
+    for axis, found in transient.items():
+        if axis not in health:
+            continue
+        h = dict(health[axis])
+        ids = {v["alarm_id"] for v in found}
+        h["transients"] = [*list(h.get("transients") or []), *found]
+        h["parameters"] = {p: ({**ph, "alarm_id": None} if ph.get("alarm_id") in ids else ph)
+                           for p, ph in (h.get("parameters") or {}).items()}
         health[axis] = h
     return health, keep
 
@@ -2159,6 +2211,7 @@ def _alarm_in_own_time(d: dict[str, object], table: EstimateTable,
     out["run_index"] = k
     out.setdefault("onset_dated", True)  # False: see _undated_in_baseline
     out["onset_history"] = onset
+    out["cleared_at_history"] = d.get("cleared_at")
     for key in _TIME_KEYS:
         value = d.get(key)
         if value is not None:

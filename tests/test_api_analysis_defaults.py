@@ -877,3 +877,37 @@ def test_a_change_the_baseline_cannot_resolve_is_withheld_and_its_axis_says_why(
     other = {**alarm("y", "break", [4.0, 5.0], id_="y-2"), "parameter": "coulomb"}
     h, kept = _withhold_unresolved_changes(health, [alarm("y", "change", [2.14, 3.34]), other])
     assert kept == [other] and h["y"]["status"] == "change" and "viscous" in h["y"]["withheld"]
+
+
+def test_an_alarm_that_came_and_went_is_a_transient_not_a_fault() -> None:
+    """An alarm the monitor cleared and that then stayed cleared for longer than it had
+    lasted is moved to its axis's ``transients`` (a healthy 30-s mix: y Coulomb -1.3 N
+    at a switch of motion, 8.0 s, cleared at 9.5 s, 20 s left). One cleared just
+    before the end (a 30-s circle's periodic wear, onset 23.2 s, cleared 29.0 s), one
+    cleared and raised again soon, and an active one stand."""
+    from api.analysis import _withhold_transients
+
+    def alarm(id_, onset, cleared, *, parameter="coulomb"):
+        return {"id": id_, "axis": "y", "parameter": parameter, "kind": "wear",
+                "onset": onset, "onset_history": onset, "magnitude": -1.3,
+                "status": "active" if cleared is None else "cleared",
+                "cleared_at": cleared, "cleared_at_history": cleared}
+
+    health = {"y": {"status": "not_enough_baseline",
+                    "parameters": {"coulomb": {"alarm_id": "y-1"}}}}
+    came_and_went = alarm("y-1", 8.0, 9.5)
+    h, kept = _withhold_transients(health, [came_and_went], 29.5)
+    assert kept == []
+    (tr,) = h["y"]["transients"]
+    assert tr["lasted"] == pytest.approx(1.5) and tr["stayed_cleared"] == pytest.approx(20.0)
+    assert h["y"]["status"] == "not_enough_baseline"
+    assert h["y"]["parameters"]["coulomb"]["alarm_id"] is None
+    assert "transients" not in health["y"]                 # the input is not changed
+    for standing in ([alarm("y-1", 23.2, 29.0)], [alarm("y-1", 8.0, None)],
+                     [alarm("y-1", 8.0, 9.5), alarm("y-2", 10.5, None)]):
+        h, kept = _withhold_transients(health, standing, 29.5)
+        assert len(kept) == len(standing) and h is health
+    # raised again later on another parameter: the first still came and went
+    _, kept = _withhold_transients(
+        health, [alarm("y-1", 8.0, 9.5), alarm("y-2", 10.5, None, parameter="viscous")], 29.5)
+    assert [a["id"] for a in kept] == ["y-2"]
