@@ -220,6 +220,17 @@ def summary_text(report: object) -> str:
                 f"  {parameter:12s} {ph['kind']:24s} level {_num(ph.get('level'), unit)}, "
                 f"baseline {_num(ph.get('baseline'), unit)} ({_pct(tr.get('relative_change'))})"
             )
+            u = ph.get("unconfirmed")
+            if u:
+                lines.append(f"        the last estimate (t = {_time(u['t'])}) is "
+                             f"{_num(u['change'], unit)} off the baseline, alone: no alarm, "
+                             "nothing later confirms it")
+        for tr_ in health.get("transients") or ():
+            unit = trends.get(axis, {}).get(tr_["parameter"], {}).get("unit") or ""
+            lines.append(f"  transient {tr_['parameter']}: {_num(tr_['magnitude'], unit)} at "
+                         f"t = {_time(tr_['onset'])}, back at the baseline from "
+                         f"t = {_time(tr_['cleared_at'])} (lasted {tr_['lasted']:.3g} s, "
+                         f"then {tr_['stayed_cleared']:.3g} s at the baseline): no fault")
         for a in doc["alarms"]:
             if a["axis"] == axis:
                 unit = trends.get(axis, {}).get(a["parameter"], {}).get("unit") or ""

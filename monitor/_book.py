@@ -149,6 +149,9 @@ class AlarmBook:
         self.alarms: list[Alarm] = []
         self.counter = 0
         self.n_records = 0
+        #: {channel key: {t, onset, change}}: a change seen on a finished history's last
+        #: sample alone (``final``), which opened no alarm; not part of the state
+        self.unconfirmed: dict[str, dict[str, float]] = {}
 
     # -- queries ---------------------------------------------------------------------
     def is_active(self, channel: Channel, direction: str) -> bool:
@@ -234,8 +237,13 @@ class AlarmBook:
             fields, onset_fit_n = self._assessment(channel, baseline, window, fit, onset_n,
                                                    onset_cusum, t, direction)
             if not (reaches_min_change(fields, baseline, direction)
-                    and _on_its_side(window, onset_fit_n, baseline, direction)
-                    and (not final or _seen_twice(window, fit, fields))):
+                    and _on_its_side(window, onset_fit_n, baseline, direction)):
+                return []
+            if final and not _seen_twice(window, fit, fields):
+                # what the last estimate shows: its departure from the baseline mean
+                self.unconfirmed[channel.key] = {
+                    "t": float(t), "onset": float(fields["onset"]),  # type: ignore[arg-type]
+                    "change": float(window.x[-1]) - baseline.reference.mean}
                 return []
             self.n_records += 1
             record = Alarm(

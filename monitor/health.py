@@ -97,6 +97,12 @@ class ParameterHealth:
         Some estimates since `not_excited_since` were excited but not compared (the
         caller's ``compared`` input: outside the operating range the baseline saw, or
         at a phase of the motion's cycle it did not compare, api.cycle).
+    unconfirmed : mapping or None
+        {``t``, ``onset`` [s], ``change`` [parameter unit]: the last estimate minus
+        the baseline mean}: at the end of a replayed history, a change its last
+        estimate shows alone (the fit's change reaches no second estimate); nothing
+        later confirms it, so it opened no alarm. None
+        otherwise (always in a stream, whose next estimates decide).
     """
 
     parameter: str
@@ -118,6 +124,9 @@ class ParameterHealth:
     level_std: float | None = None
     #: estimates excited but not compared since not_excited_since (outside the range)
     outside_range: bool = False
+    #: {t, onset, change}: a change the last estimate of a finished history shows
+    #: alone, which nothing later confirms (no alarm; replay_monitor only)
+    unconfirmed: Mapping[str, float] | None = None
 
     def age(self, t: float | None) -> float | None:
         """Seconds since the latest trusted sample (or since the unexcited stretch
@@ -161,6 +170,7 @@ class ParameterHealth:
             "outside_range": self.outside_range,
             "baseline_needed": _clean(self.baseline_needed),
             "reason": self.reason,
+            **({} if self.unconfirmed is None else {"unconfirmed": dict(self.unconfirmed)}),
         }
 
 

@@ -502,6 +502,7 @@ def _batch_health(channels: Sequence[Channel], bins: _Bins, calibrated: list,
             not_excited_since=since,
             outside_range=outside,
             stale_after=None if cb is None else stale_after_for(cb, settings),
+            unconfirmed=book.unconfirmed.get(ch.key),
             **calib,
         ))
     return _health(channels, params, tuple(book.alarms), float(bins.t[-1]) if m else None)

@@ -911,3 +911,32 @@ def test_an_alarm_that_came_and_went_is_a_transient_not_a_fault() -> None:
     _, kept = _withhold_transients(
         health, [alarm("y-1", 8.0, 9.5), alarm("y-2", 10.5, None, parameter="viscous")], 29.5)
     assert [a["id"] for a in kept] == ["y-2"]
+
+
+def test_the_text_report_says_what_came_and_went_and_what_nothing_confirms() -> None:
+    """analyze's text report prints an axis's transients and a parameter's unconfirmed
+    last estimate, in the words a maintenance engineer reads."""
+    from types import SimpleNamespace
+
+    doc = {
+        "history": {"n_runs": 1, "n_estimates": 117, "ordering": "file_name",
+                    "baseline": {"runs": ["rec.parquet"], "run_end": "rec.parquet",
+                                 "n_estimates": 20, "t_end": 5.25}},
+        "runs": [{"relative_error": 0.049, "source": "rec.parquet"}],
+        "model": {"axes": ["y"]},
+        "settings": {"identification": {"window": 0.5, "window_step": 0.25}, "chosen": {}},
+        "health": {"y": {"status": "healthy", "t_trusted": 29.5, "parameters": {
+            "coulomb": {"kind": "none", "level": 6.0, "baseline": 6.07,
+                        "unconfirmed": {"t": 29.68, "onset": 29.25, "change": -2.2}}},
+            "transients": [{"parameter": "coulomb", "kind": "change", "onset": 8.0,
+                            "cleared_at": 9.5, "magnitude": -1.33, "lasted": 1.5,
+                            "stayed_cleared": 20.0, "alarm_id": "y-1"}]}},
+        "trends": {"y": {"coulomb": {"unit": "N", "relative_change": -0.01}}},
+        "alarms": [], "warnings": [], "files": [], "skipped_runs": [],
+    }
+    text = summary_text(SimpleNamespace(to_json_dict=lambda: doc))
+    assert ("transient coulomb: -1.33 N at t = 8 s, back at the baseline from t = 9.5 s "
+            "(lasted 1.5 s, then 20 s at the baseline): no fault") in text
+    assert ("the last estimate (t = 29.68 s) is -2.2 N off the baseline, alone: no alarm, "
+            "nothing later confirms it") in text
+    assert "No alarms." in text

@@ -292,7 +292,8 @@ def test_one_estimate_off_its_neighbours_at_the_end_of_a_history_is_no_alarm(see
     """At the end of a replayed history a change must reach two estimates after its
     onset (monitor._book._seen_twice): the last estimate 1 N (20 std) below the others
     opened a "wear" from the one before it (a ramp fitted to the last estimate alone);
-    now nothing opens and health stays healthy. The same drop on the last two
+    now nothing opens, health stays healthy and its ``unconfirmed`` says what the last
+    estimate shows. The same drop on the last two
     estimates is a break between them and the one before, as before. A stream, which
     cannot know that no estimate follows, still opens the alarm at once."""
     settings = MonitorSettings(parameters=("coulomb",), sample_period=None,
@@ -306,7 +307,13 @@ def test_one_estimate_off_its_neighbours_at_the_end_of_a_history_is_no_alarm(see
         y[-n_off:] -= 1.0
         res = replay_monitor(t, y[:, None], ["coulomb_x"], variance=var, settings=settings)
         assert [(str(a.kind), a.onset) for a in res.alarms] == expected
+        coulomb = res.health.to_dict()["health"]["x"]["parameters"]["coulomb"]
         if not expected:
             assert res.health.to_dict()["health"]["x"]["status"] == "healthy"
+            # health says what the last estimate shows, and that nothing confirms it
+            assert coulomb["unconfirmed"]["t"] == pytest.approx(t[-1])
+            assert coulomb["unconfirmed"]["change"] == pytest.approx(-1.0, abs=0.2)
             streamed = _stream(["coulomb_x"], t, y[:, None], settings=settings)
             assert [str(a.kind) for a in streamed.health().alarms] == ["wear"]
+        else:
+            assert "unconfirmed" not in coulomb
