@@ -779,6 +779,14 @@ def _analyze_inner(paths: Sequence, config: MachineConfig, scheduler: object) ->
         _INNER.reset(token)
 
 
+def _drop_alarm_ids(h: dict, ids: set) -> None:
+    """Remove the alarms `ids` from an axis's health dict `h` (a copy the caller owns):
+    from its ``open_alarms`` and from its parameters' ``alarm_id``."""
+    h["open_alarms"] = [i for i in h.get("open_alarms", []) if i not in ids]
+    h["parameters"] = {p: ({**ph, "alarm_id": None} if ph.get("alarm_id") in ids else ph)
+                       for p, ph in (h.get("parameters") or {}).items()}
+
+
 def _withhold_unresolved_changes(health: dict, alarms: list) -> tuple[dict, list]:
     """A ``change`` alarm (break and wear not told apart) on a channel whose baseline
     cannot resolve its smallest change (``resolution_limited``: the CUSUM is designed
@@ -817,10 +825,7 @@ def _withhold_unresolved_changes(health: dict, alarms: list) -> tuple[dict, list
             continue
         h = dict(health[axis])
         h["withheld"] = {**dict(h.get("withheld") or {}), **found}
-        ids = {v["alarm_id"] for v in found.values()}
-        h["open_alarms"] = [i for i in h.get("open_alarms", []) if i not in ids]
-        h["parameters"] = {p: ({**ph, "alarm_id": None} if ph.get("alarm_id") in ids else ph)
-                           for p, ph in (h.get("parameters") or {}).items()}
+        _drop_alarm_ids(h, {v["alarm_id"] for v in found.values()})
         if axis not in standing and (h.get("status") in FAULT_STATUSES
                                      or h.get("status") == "not_enough_baseline"):
             seen = [f"{k} changed by {v['change']:+.3g} ({v['interval'][0]:+.3g} to "
@@ -875,10 +880,8 @@ def _withhold_transients(health: dict, alarms: list, t_last: float) -> tuple[dic
         if axis not in health:
             continue
         h = dict(health[axis])
-        ids = {v["alarm_id"] for v in found}
         h["transients"] = [*list(h.get("transients") or []), *found]
-        h["parameters"] = {p: ({**ph, "alarm_id": None} if ph.get("alarm_id") in ids else ph)
-                           for p, ph in (h.get("parameters") or {}).items()}
+        _drop_alarm_ids(h, {v["alarm_id"] for v in found})
         health[axis] = h
     return health, keep
 

@@ -12,7 +12,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.stats import chi2, norm
+from scipy.stats import norm
 
 from ._types import FloatArray
 from .alarm import Alarm, AlarmStatus
@@ -27,6 +27,7 @@ from .classify import (
     date_step_in_gap,
     fit_change,
     fit_line,
+    told_apart,
 )
 from .determination import CauseTable, determine
 from .rul import remaining_useful_life
@@ -580,11 +581,8 @@ class AlarmBook:
             else:
                 high = fit.onset_high if fit.onset_high > t_after else dated.onset_high
             onset_interval = (low, high)
-        # Lambda in units of the window's misfit (as the fit's intervals are): where
-        # neither model describes the estimates to the baseline's noise, a large Lambda
-        # measures the misfit, not the kind
-        distinguishable = abs(lam) >= float(chi2.ppf(self.settings.confidence, 1)) * max(
-            1.0, fit.misfit)
+        # Lambda (with the set-aside samples' part) in units of the window's misfit
+        distinguishable = told_apart(lam, fit.misfit, self.settings.confidence)
         life = None
         if wear:
             limit = self.settings.limit_for(channel, mean, direction,

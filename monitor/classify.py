@@ -164,6 +164,20 @@ class ChangeFit:
         return cls(**{**d, "kind": FaultKind(d["kind"])})
 
 
+def told_apart(lam: float, misfit: float, confidence: float) -> bool:
+    """Whether step and ramp are told apart: |Lambda| >= s^2 chi2_{1, confidence}, with
+    Lambda = RSS_ramp - RSS_step and s^2 = max(1, misfit) (:class:`ChangeFit`): where
+    neither model describes the window to its noise, Lambda grows with the misfit, not
+    with the evidence for either.
+
+    Examples
+    --------
+    >>> told_apart(5.0, 1.0, 0.95), told_apart(5.0, 2.0, 0.95)
+    (True, False)
+    """
+    return abs(lam) >= float(chi2.ppf(confidence, 1)) * max(1.0, misfit)
+
+
 def _regress(a00: float, b0: float, yy: float, a01: FloatArray, a11: FloatArray,
              b1: FloatArray) -> tuple[FloatArray, ...]:
     """Two-column least squares [c, x_k] for every candidate k from the normal sums.
@@ -395,7 +409,7 @@ def fit_change(
     return ChangeFit(
         kind=kind,
         log_likelihood_ratio=0.5 * lam,
-        distinguishable=abs(lam) >= crit1 * max(1.0, misfit),
+        distinguishable=told_apart(lam, misfit, confidence),
         change_statistic=rss0 - float(min(rss_s[js], rss_r[jr])),
         onset=onset,
         onset_low=float(times_low[within].min()),
